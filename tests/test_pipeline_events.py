@@ -1,0 +1,72 @@
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from egoloc_jax.pipeline.events import merge_transitions, pair_segments
+
+
+def test_merge_keeps_lower_median_of_close_frames() -> None:
+    assert merge_transitions([10, 11, 12, 30], merge_within=3) == [11, 30]
+    assert merge_transitions([10, 11, 30, 31], merge_within=3) == [10, 30]
+    assert merge_transitions([5, 5], merge_within=1) == [5]
+    assert merge_transitions([5, 6], merge_within=1) == [5, 6]
+    assert merge_transitions([], merge_within=4) == []
+
+
+def test_one_interaction() -> None:
+    tl = pair_segments([10], [25], num_frames=40)
+    assert tl.segments == ((10, 25),)
+    assert tl.contact == (10,) and tl.separation == (25,)
+
+
+def test_several_interactions_any_input_order() -> None:
+    tl = pair_segments([50, 10], [70, 25], num_frames=100)
+    assert tl.segments == ((10, 25), (50, 70))
+
+
+def test_missing_separation_closes_at_clip_end() -> None:
+    assert pair_segments([10], [], num_frames=40).segments == ((10, 40),)
+
+
+def test_clip_starting_in_contact() -> None:
+    tl = pair_segments([], [7], num_frames=40)
+    assert tl.segments == ((0, 7),)
+
+
+def test_doubled_contact_keeps_the_earlier() -> None:
+    tl = pair_segments([10, 20], [30], num_frames=40, merge_within=2)
+    assert tl.segments == ((10, 30),)
+    assert tl.dropped == (("contact", 20),)
+
+
+def test_doubled_separation_keeps_the_earlier() -> None:
+    tl = pair_segments([10], [20, 30], num_frames=40, merge_within=2)
+    assert tl.segments == ((10, 20),)
+    assert tl.dropped == (("separation", 30),)
+
+
+def test_duplicates_from_neighbouring_minima_merge() -> None:
+    tl = pair_segments([10, 11], [24, 25, 26], num_frames=40, merge_within=3)
+    assert tl.segments == ((10, 25),)
+    assert tl.dropped == ()
+
+
+def test_out_of_range_frame_is_an_error() -> None:
+    with pytest.raises(ValueError, match="outside"):
+        pair_segments([40], [], num_frames=40)
+
+
+@given(
+    st.lists(st.integers(0, 199), max_size=8),
+    st.lists(st.integers(0, 199), max_size=8),
+    st.integers(0, 5),
+)
+def test_segments_are_ordered_disjoint_and_inside(contacts, separations, merge_within) -> None:
+    tl = pair_segments(contacts, separations, num_frames=200, merge_within=merge_within)
+    previous_end = 0
+    for start, end in tl.segments:
+        assert 0 <= start < end <= 200
+        assert start >= previous_end
+        previous_end = end
+    assert list(tl.contact) == sorted(tl.contact)
+    assert list(tl.separation) == sorted(tl.separation)
