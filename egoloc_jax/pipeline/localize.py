@@ -1,0 +1,208 @@
+"""The per-clip state machine of EgoLoc, stages 3 to 8 (paper Sec. 3.3 to 3.5).
+
+For each velocity minimum: sample an anchor among its candidates (a sampled one leaves the pool),
+ask the discriminator; on "neither" resample, at most n_ac times; otherwise ask the localizer, then
+the checker; on a "no", run the second localizer round with the rejected frame as a negative
+example, whose answer is final. Then merge and pair the events of all minima.
+
+The VLM is reached through a `RoleCaller`, so this module knows nothing of HTTP, images or caches;
+`egoloc_jax.pipeline.vlm_roles` is the implementation over the orchestrator.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from egoloc_jax.pipeline.config import MethodConfig
+from egoloc_jax.pipeline.events import Timeline, pair_segments
+
+__all__ = [
+    "AnchorPool",
+    "DrawAnchor",
+    "Exchange",
+    "Localization",
+    "RoleCaller",
+    "localize_minima",
+    "window_frames",
+]
+
+
+@dataclass(frozen=True)
+class Exchange:
+    """One VLM exchange, as recorded in the results' `calls`."""
+
+    role: str
+    minimum: int
+    anchor: int
+    frames: tuple[int, ...]
+    answer: Any
+    cache_key: str | None = None
+    cached: bool = False
+    usage: dict[str, float] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "role": self.role,
+            "minimum": self.minimum,
+            "anchor": self.anchor,
+            "frames": list(self.frames),
+            "answer": self.answer,
+            "cache_key": self.cache_key,
+            "cached": self.cached,
+            "usage": self.usage,
+        }
+
+
+class RoleCaller(Protocol):
+    """The three VLM roles, for one clip and one trial."""
+
+    async def discriminate(
+        self, *, minimum: int, anchor: int, window: Sequence[int]
+    ) -> tuple[str, Exchange]: ...
+
+    async def localize(
+        self,
+        *,
+        minimum: int,
+        anchor: int,
+        window: Sequence[int],
+        transition: str,
+        round_index: int,
+        rejected_tile: int | None,
+    ) -> tuple[int, Exchange]:
+        """round_index 1 is the first round; 2 the feedback round, which carries the rejected tile
+        as a negative example when in-context learning is on, and None otherwise."""
+        ...
+
+    async def check(
+        self, *, minimum: int, anchor: int, frame: int, transition: str
+    ) -> tuple[bool, Exchange]: ...
+
+
+@dataclass(frozen=True)
+class AnchorPool:
+    """The candidates of one velocity minimum: frame indices and their sampling weights."""
+
+    frames: tuple[int, ...]
+    weights: tuple[float, ...]
+
+
+# (minimum index, attempt, weights, available mask) -> the chosen candidate's index.
+DrawAnchor = Callable[[int, int, np.ndarray, np.ndarray], int]
+
+
+@dataclass(frozen=True)
+class Localization:
+    """What one trial found in one clip."""
+
+    timeline: Timeline
+    calls: tuple[Exchange, ...]
+    raw_contact: tuple[int, ...]
+    raw_separation: tuple[int, ...]
+
+
+def window_frames(anchor: int, count: int, num_frames: int) -> tuple[int, ...]:
+    """`count` consecutive frames holding the anchor, centred on it, shifted to stay in the clip.
+
+    For an even count the extra frame goes after the anchor (the anchor is tile count // 2, 0-based):
+    a transition near the anchor is then seen on both sides. A clip shorter than `count` repeats
+    its last frame, so the grid keeps its layout.
+    """
+    if count <= 0 or num_frames <= 0:
+        raise ValueError(f"count and num_frames must be positive, got {count}, {num_frames}")
+    start = anchor - (count - 1) // 2
+    start = max(0, min(start, num_frames - count))
+    return tuple(min(start + i, num_frames - 1) for i in range(count))
+
+
+async def localize_minima(
+    pools: Sequence[AnchorPool],
+    roles: RoleCaller,
+    draw: DrawAnchor,
+    *,
+    num_frames: int,
+    fps: float,
+    config: MethodConfig,
+) -> Localization:
+    """Run stages 3 to 8 over every minimum of one clip."""
+    calls: list[Exchange] = []
+    found: dict[str, list[int]] = {"contact": [], "separation": []}
+    for m, pool in enumerate(pools):
+        weights = np.asarray(pool.weights, dtype=np.float64)
+        available = weights > 0
+        for attempt in range(min(config.n_ac, len(pool.frames))):
+            if not available.any():
+                break
+            index = draw(m, attempt, weights, available.copy())
+            if not available[index]:
+                raise RuntimeError(f"anchor sampler returned excluded candidate {index}")
+            available[index] = False
+            anchor = int(pool.frames[index])
+            window = window_frames(anchor, config.grid_frames, num_frames)
+            transition, exchange = await roles.discriminate(minimum=m, anchor=anchor, window=window)
+            calls.append(exchange)
+            if transition not in ("contact", "separation"):
+                continue  # "neither": resample from this minimum's remaining candidates
+            frame = await _localize_with_feedback(
+                roles, calls, m, anchor, window, transition, config
+            )
+            if frame is not None:
+                found[transition].append(frame)
+            break
+    timeline = pair_segments(
+        found["contact"],
+        found["separation"],
+        num_frames=num_frames,
+        merge_within=config.merge_within_frames(fps),
+    )
+    return Localization(
+        timeline=timeline,
+        calls=tuple(calls),
+        raw_contact=tuple(found["contact"]),
+        raw_separation=tuple(found["separation"]),
+    )
+
+
+async def _localize_with_feedback(
+    roles: RoleCaller,
+    calls: list[Exchange],
+    minimum: int,
+    anchor: int,
+    window: Sequence[int],
+    transition: str,
+    config: MethodConfig,
+) -> int | None:
+    tile, exchange = await roles.localize(
+        minimum=minimum,
+        anchor=anchor,
+        window=window,
+        transition=transition,
+        round_index=1,
+        rejected_tile=None,
+    )
+    calls.append(exchange)
+    frame = window[tile - 1]
+    if config.feedback == "none":
+        return frame
+    accepted, exchange = await roles.check(
+        minimum=minimum, anchor=anchor, frame=frame, transition=transition
+    )
+    calls.append(exchange)
+    if accepted:
+        return frame
+    # One feedback round. With in-context learning (the paper's method) the rejected frame goes
+    # with the grid as a negative example; with the visual check alone the localizer is asked again.
+    second_tile, exchange = await roles.localize(
+        minimum=minimum,
+        anchor=anchor,
+        window=window,
+        transition=transition,
+        round_index=2,
+        rejected_tile=tile if config.feedback == "check+icl" else None,
+    )
+    calls.append(exchange)
+    return window[second_tile - 1]  # one feedback round: the second answer is final

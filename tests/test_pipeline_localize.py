@@ -1,0 +1,149 @@
+"""The state machine's logic, with a scripted judge that answers from a known in-contact timeline."""
+
+import itertools
+from collections.abc import Sequence
+
+import numpy as np
+import pytest
+
+from egoloc_jax.pipeline.config import MethodConfig
+from egoloc_jax.pipeline.localize import AnchorPool, Exchange, localize_minima, window_frames
+
+
+class ScriptedRoles:
+    """A judge that sees the true in-contact flags; `wrong_first_round` makes round 1 miss by one."""
+
+    def __init__(self, in_contact: np.ndarray, *, wrong_first_round: bool = False) -> None:
+        self.in_contact = in_contact
+        self.wrong_first_round = wrong_first_round
+        self.log: list[tuple[str, dict]] = []
+
+    def _state(self, frame: int) -> bool:
+        return bool(self.in_contact[frame])
+
+    async def discriminate(self, *, minimum: int, anchor: int, window: Sequence[int]):
+        first, last = self._state(window[0]), self._state(window[-1])
+        answer = (
+            "contact"
+            if (not first and last)
+            else "separation"
+            if (first and not last)
+            else "neither"
+        )
+        self.log.append(("discriminator", {"anchor": anchor}))
+        return answer, Exchange("discriminator", minimum, anchor, tuple(window), answer)
+
+    def _true_tile(self, window: Sequence[int], transition: str) -> int:
+        want = transition == "contact"
+        for k in range(1, len(window)):
+            if self._state(window[k]) == want and self._state(window[k - 1]) != want:
+                return k + 1
+        return 1
+
+    async def localize(self, *, minimum, anchor, window, transition, round_index, rejected_tile):
+        tile = self._true_tile(window, transition)
+        if self.wrong_first_round and round_index == 1:
+            tile = 1 if tile != 1 else 2
+        self.log.append(("localizer", {"round": round_index, "rejected": rejected_tile}))
+        return tile, Exchange("localizer", minimum, anchor, tuple(window), tile)
+
+    async def check(self, *, minimum, anchor, frame, transition):
+        ok = self._state(frame) == (transition == "contact") and (
+            frame == 0 or self._state(frame - 1) != self._state(frame)
+        )
+        self.log.append(("checker", {"frame": frame}))
+        return ok, Exchange("checker", minimum, anchor, (frame,), "yes" if ok else "no")
+
+
+def first_available(m: int, attempt: int, weights: np.ndarray, available: np.ndarray) -> int:
+    return int(np.flatnonzero(available)[np.argmax(weights[available])])
+
+
+def contact_timeline(num_frames: int, contact: int, separation: int) -> np.ndarray:
+    flags = np.zeros(num_frames, dtype=bool)
+    flags[contact:separation] = True
+    return flags
+
+
+@pytest.mark.parametrize("anchor", range(26))
+def test_window_frames_is_consecutive_and_holds_the_anchor(anchor: int) -> None:
+    window = window_frames(anchor, 4, 26)
+    assert anchor in window and len(window) == 4
+    assert all(b - a == 1 for a, b in itertools.pairwise(window))
+
+
+def test_window_of_a_short_clip_repeats_the_last_frame() -> None:
+    assert window_frames(1, 4, 2) == (0, 1, 1, 1)
+
+
+async def test_perfect_judge_finds_both_events() -> None:
+    flags = contact_timeline(30, 10, 20)
+    pools = [
+        AnchorPool(frames=(8, 9, 10, 11, 12), weights=(0.1, 0.2, 0.4, 0.2, 0.1)),
+        AnchorPool(frames=(18, 19, 20, 21, 22), weights=(0.1, 0.2, 0.4, 0.2, 0.1)),
+    ]
+    roles = ScriptedRoles(flags)
+    result = await localize_minima(
+        pools, roles, first_available, num_frames=30, fps=5.0, config=MethodConfig()
+    )
+    assert result.timeline.segments == ((10, 20),)
+    assert [c.role for c in result.calls] == ["discriminator", "localizer", "checker"] * 2
+
+
+async def test_neither_resamples_from_the_same_minimum() -> None:
+    flags = contact_timeline(30, 10, 20)
+    # The heaviest candidate (frame 2) shows no change; the next one (frame 9) does.
+    pools = [AnchorPool(frames=(2, 9), weights=(0.7, 0.3))]
+    roles = ScriptedRoles(flags)
+    result = await localize_minima(
+        pools, roles, first_available, num_frames=30, fps=5.0, config=MethodConfig()
+    )
+    assert [c.anchor for c in result.calls if c.role == "discriminator"] == [2, 9]
+    assert result.timeline.contact == (10,)
+
+
+async def test_rejection_triggers_second_round_with_negative_example() -> None:
+    flags = contact_timeline(30, 10, 20)
+    pools = [AnchorPool(frames=(10,), weights=(1.0,))]
+    roles = ScriptedRoles(flags, wrong_first_round=True)
+    result = await localize_minima(
+        pools, roles, first_available, num_frames=30, fps=5.0, config=MethodConfig()
+    )
+    rounds = [info for role, info in roles.log if role == "localizer"]
+    assert rounds == [{"round": 1, "rejected": None}, {"round": 2, "rejected": 1}]
+    assert result.timeline.contact == (10,)
+
+
+@pytest.mark.parametrize(
+    ("feedback", "localizer_calls", "checker_calls", "contact"),
+    [("none", 1, 0, (9,)), ("check", 2, 1, (10,)), ("check+icl", 2, 1, (10,))],
+)
+async def test_feedback_ablation_modes(feedback, localizer_calls, checker_calls, contact) -> None:
+    flags = contact_timeline(30, 10, 20)
+    pools = [AnchorPool(frames=(10,), weights=(1.0,))]
+    roles = ScriptedRoles(flags, wrong_first_round=True)
+    result = await localize_minima(
+        pools,
+        roles,
+        first_available,
+        num_frames=30,
+        fps=5.0,
+        config=MethodConfig(feedback=feedback),
+    )
+    assert sum(c.role == "localizer" for c in result.calls) == localizer_calls
+    assert sum(c.role == "checker" for c in result.calls) == checker_calls
+    assert result.timeline.contact == contact
+    second = [info for role, info in roles.log if role == "localizer" and info["round"] == 2]
+    if feedback == "check":
+        assert second == [{"round": 2, "rejected": None}]
+
+
+async def test_sampler_returning_excluded_candidate_is_an_error() -> None:
+    pools = [AnchorPool(frames=(1, 2), weights=(0.5, 0.5))]
+
+    def bad(m, attempt, weights, available):
+        return 0
+
+    roles = ScriptedRoles(np.zeros(30, dtype=bool))
+    with pytest.raises(RuntimeError, match="excluded"):
+        await localize_minima(pools, roles, bad, num_frames=30, fps=5.0, config=MethodConfig())
