@@ -5,11 +5,12 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from egoloc_jax.io.types import HANDS_FORMAT, Clip, ClipFormatError
+from egoloc_jax.io.video import map_in_pool
 
 __all__ = ["frame_name", "write_clip", "write_json_atomic"]
 
@@ -35,16 +36,46 @@ def depth_to_uint16(depth_m: np.ndarray, depth_unit_m: float) -> np.ndarray:
     return scaled.astype(np.uint16)
 
 
-def write_clip(clip: Clip, path: str | os.PathLike[str], *, jpeg_quality: int = 92) -> Path:
+def _write_frame(target: Path, image: np.ndarray, params: list[int]) -> None:
+    import cv2
+
+    if not cv2.imwrite(str(target), image, params):
+        raise OSError(f"{target}: OpenCV could not write the frame")
+
+
+def _write_mp4(target: Path, rgb: np.ndarray, fps: float) -> None:
+    import cv2
+
+    height, width = rgb.shape[1:3]
+    writer = cv2.VideoWriter(str(target), cv2.VideoWriter_fourcc(*"mp4v"), fps, (width, height))
+    if not writer.isOpened():
+        raise OSError(f"{target}: OpenCV could not open an mp4v writer")
+    try:
+        for frame in rgb:
+            writer.write(np.ascontiguousarray(frame[:, :, ::-1]))
+    finally:
+        writer.release()
+
+
+def write_clip(
+    clip: Clip,
+    path: str | os.PathLike[str],
+    *,
+    jpeg_quality: int = 92,
+    rgb_format: Literal["jpg", "png", "mp4"] = "jpg",
+) -> Path:
     """Write `clip` as a clip folder at `path` (created) and return the folder's path.
 
-    RGB goes as JPEG frames, depth as uint16 PNGs in units of `meta.depth_unit_m`.
+    RGB goes as JPEG frames (or lossless PNG frames, or one lossy mp4v `rgb.mp4`), depth as uint16
+    PNGs in units of `meta.depth_unit_m`. Frames are encoded in the shared decode pool.
     """
     import cv2
 
     out = Path(path)
     meta = clip.meta
     num_frames = meta.num_frames
+    if rgb_format not in ("jpg", "png", "mp4"):
+        raise ValueError(f"rgb_format must be 'jpg', 'png' or 'mp4', got {rgb_format!r}")
     if clip.rgb.shape != (num_frames, meta.height, meta.width, 3) or clip.rgb.dtype != np.uint8:
         raise ClipFormatError(
             str(out),
@@ -68,22 +99,32 @@ def write_clip(clip: Clip, path: str | os.PathLike[str], *, jpeg_quality: int = 
             str(out / "hands.json"), "frames", f"{len(clip.hands)} != {num_frames}"
         )
 
-    (out / "rgb").mkdir(parents=True, exist_ok=True)
-    for t in range(num_frames):
-        bgr = np.ascontiguousarray(clip.rgb[t, :, :, ::-1])
-        ok = cv2.imwrite(
-            str(out / "rgb" / frame_name(t, "jpg")), bgr, [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality]
+    out.mkdir(parents=True, exist_ok=True)
+    jobs: list[tuple[Path, np.ndarray, list[int]]] = []
+    if rgb_format == "mp4":
+        _write_mp4(out / "rgb.mp4", clip.rgb, meta.fps)
+    else:
+        (out / "rgb").mkdir(exist_ok=True)
+        params = (
+            [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality]
+            if rgb_format == "jpg"
+            else [cv2.IMWRITE_PNG_COMPRESSION, 1]
         )
-        if not ok:
-            raise OSError(f"{out / 'rgb' / frame_name(t, 'jpg')}: OpenCV could not write the frame")
+        for t in range(num_frames):
+            bgr = np.ascontiguousarray(clip.rgb[t, :, :, ::-1])
+            jobs.append((out / "rgb" / frame_name(t, rgb_format), bgr, params))
     if clip.depth is not None:
         (out / "depth").mkdir(exist_ok=True)
         depth_unit_m = float(meta.depth_unit_m or 0.0)
         for t in range(num_frames):
-            encoded = depth_to_uint16(clip.depth[t], depth_unit_m)
-            target = out / "depth" / frame_name(t, "png")
-            if not cv2.imwrite(str(target), encoded, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
-                raise OSError(f"{target}: OpenCV could not write the frame")
+            jobs.append(
+                (
+                    out / "depth" / frame_name(t, "png"),
+                    depth_to_uint16(clip.depth[t], depth_unit_m),
+                    [cv2.IMWRITE_PNG_COMPRESSION, 1],
+                )
+            )
+    map_in_pool(lambda job: _write_frame(*job), jobs)
     if clip.hands is not None:
         write_json_atomic(
             out / "hands.json",

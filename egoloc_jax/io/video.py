@@ -1,0 +1,272 @@
+"""Decoding primitives of the clip format: image files, `rgb.mp4`, and the shared decode pool.
+
+Everything here raises ClipFormatError naming the file, so that a corrupt frame never reaches the
+pipeline as grey pixels. OpenCV releases the GIL while it decodes, so a thread pool scales.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections import OrderedDict
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import Executor, ThreadPoolExecutor
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+
+from egoloc_jax.io.types import ClipFormatError
+
+__all__ = [
+    "VideoFrames",
+    "decode_depth_bytes",
+    "decode_pool",
+    "decode_rgb_bytes",
+    "image_structure_problem",
+    "map_in_pool",
+]
+
+_POOL_PREFIX = "egoloc-decode"
+_pool: ThreadPoolExecutor | None = None
+_pool_lock = threading.Lock()
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+JPEG_SOI = b"\xff\xd8"
+JPEG_EOI = b"\xff\xd9"
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+def decode_pool() -> ThreadPoolExecutor:
+    """The process-wide decode pool, created on first use with one worker per CPU."""
+    global _pool
+    with _pool_lock:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(
+                max_workers=max(2, os.cpu_count() or 2), thread_name_prefix=_POOL_PREFIX
+            )
+        return _pool
+
+
+def map_in_pool(fn: Callable[[T], R], items: Iterable[T], pool: Executor | None = None) -> list[R]:
+    """`[fn(x) for x in items]`, run in `pool` (default: the shared decode pool).
+
+    A call made from inside one of the shared pool's own workers runs inline: waiting there on
+    tasks queued behind it could deadlock a saturated pool.
+    """
+    items = list(items)
+    if len(items) <= 1 or (
+        pool is None and threading.current_thread().name.startswith(_POOL_PREFIX)
+    ):
+        return [fn(x) for x in items]
+    return list((pool or decode_pool()).map(fn, items))
+
+
+def image_structure_problem(data: bytes, ext: str) -> str | None:
+    """Why `data` is not a complete PNG or JPEG file, or None.
+
+    Decoders may hand back a partial image from a truncated file, so we check the container
+    itself: a PNG's chunks must run to an IEND chunk, a JPEG must end with its EOI marker.
+    """
+    ext = ext.lower().lstrip(".")
+    if ext == "png":
+        if not data.startswith(PNG_SIGNATURE):
+            return "not a PNG file (bad signature)"
+        pos = len(PNG_SIGNATURE)
+        while True:
+            if pos + 8 > len(data):
+                return f"truncated PNG: file ends at byte {len(data)} before the IEND chunk"
+            length = int.from_bytes(data[pos : pos + 4], "big")
+            kind = data[pos + 4 : pos + 8]
+            end = pos + 12 + length
+            if end > len(data):
+                return (
+                    f"truncated PNG: chunk {kind.decode('latin-1')!r} needs {end} bytes, "
+                    f"file has {len(data)}"
+                )
+            if kind == b"IEND":
+                return None
+            pos = end
+    if ext in ("jpg", "jpeg"):
+        if not data.startswith(JPEG_SOI):
+            return "not a JPEG file (no SOI marker)"
+        # Some writers pad after EOI; padding bytes are not image data.
+        if not data.rstrip(b"\x00\r\n").endswith(JPEG_EOI):
+            return "truncated JPEG: no EOI marker at the end of the file"
+        return None
+    return f"unsupported image extension {ext!r}"
+
+
+def _imdecode(data: bytes, flags: int) -> np.ndarray | None:
+    import cv2
+
+    return cv2.imdecode(np.frombuffer(data, dtype=np.uint8), flags)
+
+
+def decode_rgb_bytes(data: bytes, ext: str, file: str, *, size: tuple[int, int]) -> np.ndarray:
+    """Decode one RGB frame file to uint8 [H, W, 3] in RGB order; `size` is (height, width)."""
+    import cv2
+
+    problem = image_structure_problem(data, ext)
+    if problem is not None:
+        raise ClipFormatError(file, "image", problem)
+    bgr = _imdecode(data, cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise ClipFormatError(file, "image", "corrupt image: OpenCV cannot decode it")
+    if bgr.shape[:2] != size:
+        raise ClipFormatError(
+            file, "size", f"frame is {bgr.shape[1]}x{bgr.shape[0]}, meta says {size[1]}x{size[0]}"
+        )
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
+def decode_depth_bytes(data: bytes, file: str, *, size: tuple[int, int]) -> np.ndarray:
+    """Decode one depth PNG to its raw uint16 [H, W] values; `size` is (height, width)."""
+    import cv2
+
+    problem = image_structure_problem(data, "png")
+    if problem is not None:
+        raise ClipFormatError(file, "image", problem)
+    raw = _imdecode(data, cv2.IMREAD_UNCHANGED)
+    if raw is None:
+        raise ClipFormatError(file, "image", "corrupt PNG: OpenCV cannot decode it")
+    if raw.ndim != 2:
+        raise ClipFormatError(
+            file, "channels", f"depth must be single channel, got {raw.shape[2]} channels"
+        )
+    if raw.dtype != np.uint16:
+        raise ClipFormatError(file, "dtype", f"depth must be uint16, got {raw.dtype}")
+    if raw.shape != size:
+        raise ClipFormatError(
+            file, "size", f"depth is {raw.shape[1]}x{raw.shape[0]}, meta says {size[1]}x{size[0]}"
+        )
+    return raw
+
+
+class VideoFrames:
+    """Frames of one `rgb.mp4`, decoded with OpenCV, with a bounded cache.
+
+    Seeking an mp4 means decoding forward from a key frame, so reads that move forward by a few
+    frames decode on; only long jumps seek. Every decoded frame goes into an LRU cache of at most
+    `cache_bytes`, so that the crops and grids of nearby anchors do not decode the same frames
+    again. One lock serialises the capture, which is not thread-safe.
+    """
+
+    # Forward jumps shorter than this decode on rather than seek.
+    SEEK_THRESHOLD = 48
+
+    def __init__(
+        self,
+        path: str | os.PathLike[str],
+        file: str,
+        *,
+        size: tuple[int, int],
+        cache_bytes: int = 256 * 2**20,
+    ) -> None:
+        self.path = Path(path)
+        self.file = file
+        self.size = size
+        self.cache_bytes = cache_bytes
+        self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._cached_bytes = 0
+        self._lock = threading.Lock()
+        self._cap = None
+        self._next = 0  # index of the frame the next cap.read() returns
+
+    def _open(self) -> Any:  # cv2.VideoCapture
+        import cv2
+
+        if self._cap is None:
+            if not self.path.is_file():
+                raise ClipFormatError(self.file, None, "no such file")
+            cap = cv2.VideoCapture(str(self.path))
+            if not cap.isOpened():
+                raise ClipFormatError(self.file, "video", "OpenCV cannot open the video")
+            self._cap = cap
+            self._next = 0
+        return self._cap
+
+    def _remember(self, t: int, frame: np.ndarray) -> None:
+        if frame.nbytes > self.cache_bytes:
+            return
+        self._cache[t] = frame
+        self._cached_bytes += frame.nbytes
+        while self._cached_bytes > self.cache_bytes:
+            _, old = self._cache.popitem(last=False)
+            self._cached_bytes -= old.nbytes
+
+    def _decode_next(self) -> np.ndarray | None:
+        import cv2
+
+        ok, bgr = self._open().read()
+        if not ok:
+            return None
+        t = self._next
+        self._next += 1
+        if bgr.shape[:2] != self.size:
+            raise ClipFormatError(
+                self.file,
+                "size",
+                f"frame {t} is {bgr.shape[1]}x{bgr.shape[0]}, meta says "
+                f"{self.size[1]}x{self.size[0]}",
+            )
+        rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+        self._remember(t, rgb)
+        return rgb
+
+    def _seek(self, t: int) -> None:
+        import cv2
+
+        cap = self._open()
+        cap.set(cv2.CAP_PROP_POS_FRAMES, t)
+        self._next = round(cap.get(cv2.CAP_PROP_POS_FRAMES))
+        if self._next > t:
+            # The backend overshot; reopen and decode forward, which is always exact.
+            cap.release()
+            self._cap = None
+            self._open()
+
+    def read(self, t: int) -> np.ndarray:
+        """Frame `t` as uint8 [H, W, 3] RGB. Do not modify it: it may be shared with the cache."""
+        with self._lock:
+            hit = self._cache.get(t)
+            if hit is not None:
+                self._cache.move_to_end(t)
+                return hit
+            if t < self._next or t - self._next > self.SEEK_THRESHOLD:
+                self._seek(t)
+            while True:
+                frame = self._decode_next()
+                if frame is None:
+                    raise ClipFormatError(
+                        self.file, "num_frames", f"frame {t} is past the end of the video"
+                    )
+                if self._next - 1 == t:
+                    return frame
+
+    def read_many(self, indices: Sequence[int]) -> list[np.ndarray]:
+        """Frames at `indices`, decoded in increasing order so that each is decoded at most once."""
+        out: dict[int, np.ndarray] = {}
+        for t in sorted(set(indices)):
+            out[t] = self.read(t)
+        return [out[t] for t in indices]
+
+    def count_frames(self) -> int:
+        """Decode the whole video from the start and count its frames (checks every frame)."""
+        with self._lock:
+            self._seek(0)
+            if self._next != 0:
+                raise ClipFormatError(self.file, "video", "cannot rewind the video")
+            while self._decode_next() is not None:
+                pass
+            return self._next
+
+    def close(self) -> None:
+        with self._lock:
+            if self._cap is not None:
+                self._cap.release()
+                self._cap = None
+            self._cache.clear()
+            self._cached_bytes = 0
