@@ -72,3 +72,31 @@ def test_empty_ground_truth() -> None:
     assert quiet["MoF"] == 1.0 and quiet["IoU"] == 1.0 and quiet["extra_rate"] == 0.0
     noisy = score([5], [9], [[5, 9]], [], [])
     assert noisy["extra_rate"] == 1.0 and noisy["IoU"] == 0.0
+
+
+def test_corpus_average_over_clips_then_mean_and_std_over_trials() -> None:
+    from egoloc_jax.evaluation.aggregate import GroundTruth, score_results
+    from egoloc_jax.io.types import Annotations
+
+    truth = {
+        "a": GroundTruth(Annotations((10,), (20,)), 40),
+        "b": GroundTruth(Annotations((5,), (15,)), 40),
+    }
+
+    def rec(clip, trial, c, s, status="ok"):
+        return {"clip": clip, "trial": trial, "status": status, "contact": c, "separation": s,
+                "segments": [[c[0], s[0]]] if c and s else []}  # fmt: skip
+
+    records = [
+        rec("a", 0, [10], [20]),
+        rec("b", 0, [5], [15]),
+        rec("a", 1, [10], [20]),
+        rec("b", 1, [], [], status="failed"),
+    ]
+    result = score_results(records, truth)
+    assert result.per_trial[0]["SR@5"] == 1.0
+    assert result.per_trial[1]["SR@5"] == 0.5  # the failed clip scores as no prediction
+    assert result.overall["SR@5"] == pytest.approx(0.75)
+    assert result.overall_std["SR@5"] == pytest.approx(0.25)
+    assert result.per_clip["b"]["SR@5"] == pytest.approx(0.5)
+    assert result.failed == 1 and result.missing == 0
