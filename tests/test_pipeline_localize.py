@@ -1,13 +1,10 @@
 """The state machine's logic, with a scripted judge that answers from a known in-contact timeline."""
 
-import itertools
-from collections.abc import Sequence
-
 import numpy as np
 import pytest
 
 from egoloc_jax.pipeline.config import MethodConfig
-from egoloc_jax.pipeline.localize import AnchorPool, Exchange, localize_minima, window_frames
+from egoloc_jax.pipeline.localize import AnchorPool, Exchange, localize_minima
 
 
 class ScriptedRoles:
@@ -21,8 +18,8 @@ class ScriptedRoles:
     def _state(self, frame: int) -> bool:
         return bool(self.in_contact[frame])
 
-    async def discriminate(self, *, minimum: int, anchor: int, window: Sequence[int]):
-        first, last = self._state(window[0]), self._state(window[-1])
+    async def discriminate(self, *, minimum: int, anchor: int, window):
+        first, last = self._state(window.first), self._state(window.last)
         answer = (
             "contact"
             if (not first and last)
@@ -31,12 +28,13 @@ class ScriptedRoles:
             else "neither"
         )
         self.log.append(("discriminator", {"anchor": anchor}))
-        return answer, Exchange("discriminator", minimum, anchor, tuple(window), answer)
+        return answer, Exchange("discriminator", minimum, anchor, window.frames, answer)
 
-    def _true_tile(self, window: Sequence[int], transition: str) -> int:
+    def _true_tile(self, window, transition: str) -> int:
         want = transition == "contact"
-        for k in range(1, len(window)):
-            if self._state(window[k]) == want and self._state(window[k - 1]) != want:
+        frames = window.frames
+        for k in range(1, len(frames)):
+            if self._state(frames[k]) == want and self._state(frames[k - 1]) != want:
                 return k + 1
         return 1
 
@@ -45,7 +43,7 @@ class ScriptedRoles:
         if self.wrong_first_round and round_index == 1:
             tile = 1 if tile != 1 else 2
         self.log.append(("localizer", {"round": round_index, "rejected": rejected_tile}))
-        return tile, Exchange("localizer", minimum, anchor, tuple(window), tile)
+        return tile, Exchange("localizer", minimum, anchor, window.frames, tile)
 
     async def check(self, *, minimum, anchor, frame, transition):
         ok = self._state(frame) == (transition == "contact") and (
@@ -63,17 +61,6 @@ def contact_timeline(num_frames: int, contact: int, separation: int) -> np.ndarr
     flags = np.zeros(num_frames, dtype=bool)
     flags[contact:separation] = True
     return flags
-
-
-@pytest.mark.parametrize("anchor", range(26))
-def test_window_frames_is_consecutive_and_holds_the_anchor(anchor: int) -> None:
-    window = window_frames(anchor, 4, 26)
-    assert anchor in window and len(window) == 4
-    assert all(b - a == 1 for a, b in itertools.pairwise(window))
-
-
-def test_window_of_a_short_clip_repeats_the_last_frame() -> None:
-    assert window_frames(1, 4, 2) == (0, 1, 1, 1)
 
 
 async def test_perfect_judge_finds_both_events() -> None:

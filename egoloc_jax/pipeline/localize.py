@@ -19,6 +19,7 @@ import numpy as np
 
 from egoloc_jax.pipeline.config import MethodConfig
 from egoloc_jax.pipeline.events import Timeline, pair_segments
+from egoloc_jax.visual.window import Window, window_frames
 
 __all__ = [
     "AnchorPool",
@@ -27,7 +28,6 @@ __all__ = [
     "Localization",
     "RoleCaller",
     "localize_minima",
-    "window_frames",
 ]
 
 
@@ -61,7 +61,7 @@ class RoleCaller(Protocol):
     """The three VLM roles, for one clip and one trial."""
 
     async def discriminate(
-        self, *, minimum: int, anchor: int, window: Sequence[int]
+        self, *, minimum: int, anchor: int, window: Window
     ) -> tuple[str, Exchange]: ...
 
     async def localize(
@@ -69,7 +69,7 @@ class RoleCaller(Protocol):
         *,
         minimum: int,
         anchor: int,
-        window: Sequence[int],
+        window: Window,
         transition: str,
         round_index: int,
         rejected_tile: int | None,
@@ -105,20 +105,6 @@ class Localization:
     raw_separation: tuple[int, ...]
 
 
-def window_frames(anchor: int, count: int, num_frames: int) -> tuple[int, ...]:
-    """`count` consecutive frames holding the anchor, centred on it, shifted to stay in the clip.
-
-    For an even count the extra frame goes after the anchor (the anchor is tile count // 2, 0-based):
-    a transition near the anchor is then seen on both sides. A clip shorter than `count` repeats
-    its last frame, so the grid keeps its layout.
-    """
-    if count <= 0 or num_frames <= 0:
-        raise ValueError(f"count and num_frames must be positive, got {count}, {num_frames}")
-    start = anchor - (count - 1) // 2
-    start = max(0, min(start, num_frames - count))
-    return tuple(min(start + i, num_frames - 1) for i in range(count))
-
-
 async def localize_minima(
     pools: Sequence[AnchorPool],
     roles: RoleCaller,
@@ -142,7 +128,7 @@ async def localize_minima(
                 raise RuntimeError(f"anchor sampler returned excluded candidate {index}")
             available[index] = False
             anchor = int(pool.frames[index])
-            window = window_frames(anchor, config.grid_frames, num_frames)
+            window = window_frames(anchor, config.n_adj, num_frames)
             transition, exchange = await roles.discriminate(minimum=m, anchor=anchor, window=window)
             calls.append(exchange)
             if transition not in ("contact", "separation"):
@@ -172,7 +158,7 @@ async def _localize_with_feedback(
     calls: list[Exchange],
     minimum: int,
     anchor: int,
-    window: Sequence[int],
+    window: Window,
     transition: str,
     config: MethodConfig,
 ) -> int | None:
@@ -185,7 +171,7 @@ async def _localize_with_feedback(
         rejected_tile=None,
     )
     calls.append(exchange)
-    frame = window[tile - 1]
+    frame = window.tile_frame(tile)
     if config.feedback == "none":
         return frame
     accepted, exchange = await roles.check(
@@ -205,4 +191,4 @@ async def _localize_with_feedback(
         rejected_tile=tile if config.feedback == "check+icl" else None,
     )
     calls.append(exchange)
-    return window[second_tile - 1]  # one feedback round: the second answer is final
+    return window.tile_frame(second_tile)  # one feedback round: the second answer is final
