@@ -1,0 +1,539 @@
+"""The top-level object: typed requests in, validated answers out, under limits.
+
+    async with Orchestrator(config) as orch:
+        result = await orch.submit(request)
+        results = await orch.submit_many(requests)
+
+A submission is looked up in the cache first (free), then joins an identical request already in
+flight (single-flight: one HTTP call), and only then is admitted against the budget and sent:
+concurrency slot (by priority) -> rate-limit debit (by priority) -> one HTTP attempt -> slot
+released -> backoff sleep when the attempt failed transiently -> validation -> one re-ask when
+the answer is invalid -> the answer is committed to the cache -> the result.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import dataclasses
+import json
+import logging
+import random
+import time
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType, TracebackType
+from typing import Any, TextIO
+
+from .accounting import Accounting, RoleStats
+from .budget import DEFAULT_PRICES, Budget, BudgetLimits, PriceTable, Reservation
+from .cache import Cache, CacheRecord, MemoryCache, SQLiteCache
+from .client import ChatClient, ChatResponse, Timeouts
+from .clock import Clock, MonotonicClock
+from .errors import (
+    AnswerInvalid,
+    AttemptError,
+    CacheMiss,
+    ConfigError,
+    OrchestratorError,
+    RequestFailed,
+)
+from .limits import ConcurrencyLimiter, LocalRateLimiter, RateLimiter
+from .progress import ProgressDisplay
+from .providers import ProviderProfile, get_profile
+from .requests import DEFAULT_PRIORITIES, Role, VLMRequest
+from .retry import RetryPolicy
+from .tokens import TokenEstimate
+
+__all__ = ["Orchestrator", "OrchestratorConfig", "VLMResult"]
+
+log = logging.getLogger("egoloc_jax.orchestrator")
+
+
+@dataclass(frozen=True)
+class OrchestratorConfig:
+    """Everything a run needs; see docs/orchestrator.md for each option's meaning."""
+
+    base_url: str
+    model: str = "gpt-4o"
+    provider: str = "openai"
+    api_key_env: str | None = None  # None: the provider's default variable, if it has one
+    api_version: str | None = None  # Azure's api-version
+    server_version: str | None = None  # vLLM's version (picks guided_json before 0.12)
+    concurrency: int = 16
+    rpm: float | None = None
+    tpm: float | None = None
+    budget: BudgetLimits = field(default_factory=BudgetLimits)
+    prices: PriceTable = DEFAULT_PRICES
+    timeouts: Timeouts = field(default_factory=Timeouts)
+    retry: RetryPolicy = field(default_factory=RetryPolicy)
+    cache_path: str | Path | None = None  # None: an in-memory cache for this run only
+    cache_synchronous: str = "NORMAL"
+    replay: bool = False
+    progress: bool | None = None  # None: on when stderr is a TTY
+    clock: Clock | None = None
+    seed: int | None = None  # of the backoff jitter
+    priorities: Mapping[Role, int] = field(default_factory=lambda: DEFAULT_PRIORITIES)
+    reask: bool = True
+    adapt_to_headers: bool = True
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.concurrency, int) or self.concurrency < 1:
+            raise ConfigError("concurrency", f"must be a positive int, got {self.concurrency!r}")
+        for name in ("rpm", "tpm"):
+            value = getattr(self, name)
+            if value is not None and value <= 0:
+                raise ConfigError(name, f"must be > 0 or None, got {value!r}")
+        if not self.replay and not self.base_url:
+            raise ConfigError("base_url", "required unless replay is set")
+
+    def profile(self) -> ProviderProfile:
+        return get_profile(
+            self.provider, api_version=self.api_version, server_version=self.server_version
+        )
+
+
+def _zero_usage(seconds: float) -> dict[str, Any]:
+    return {
+        "requests": 0,
+        "prompt_tokens": 0,
+        "completion_tokens": 0,
+        "tokens": 0,
+        "usd": 0.0,
+        "seconds": seconds,
+        "prompt_tokens_estimated": False,
+    }
+
+
+@dataclass(frozen=True)
+class VLMResult:
+    """A validated answer and how it was obtained.
+
+    `usage` is what THIS submission cost: zero requests and dollars when it came from the cache
+    (`cached`) or from an identical request in flight (`shared`).
+    """
+
+    role: Role
+    answer: Any
+    raw_text: str
+    usage: Mapping[str, Any]
+    cache_key: str
+    cached: bool
+    attempts: int
+    latency_s: float
+    clip_id: str = ""
+    shared: bool = False
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+    def answer_dict(self) -> dict[str, Any]:
+        if dataclasses.is_dataclass(self.answer) and not isinstance(self.answer, type):
+            return dataclasses.asdict(self.answer)
+        return dict(self.answer) if isinstance(self.answer, Mapping) else {"value": self.answer}
+
+    def call_record(self) -> dict[str, Any]:
+        """The entry for a results line's `calls` list (DESIGN.md section 3)."""
+        return {
+            "role": self.role.value,
+            **dict(self.metadata),
+            "answer": self.answer_dict(),
+            "cache_key": self.cache_key,
+            "cached": self.cached,
+            "usage": dict(self.usage),
+        }
+
+
+@dataclass
+class _Flight:
+    task: asyncio.Task[VLMResult]
+    waiters: int = 0
+
+
+class Orchestrator:
+    """See the module docstring. `cache` and `rate_limiter` replace the local implementations
+    (for example shared ones); `progress_stream` redirects the progress display."""
+
+    def __init__(
+        self,
+        config: OrchestratorConfig,
+        *,
+        cache: Cache | None = None,
+        rate_limiter: RateLimiter | None = None,
+        progress_stream: TextIO | None = None,
+    ) -> None:
+        self.config = config
+        self.profile = config.profile()
+        self._given_cache = cache
+        self._given_rate = rate_limiter
+        self._progress_stream = progress_stream
+        self.accounting = Accounting()
+        self.budget = Budget(config.budget)
+        self._flights: dict[str, _Flight] = {}
+        self._open = False
+        # Built in __aenter__, inside the running loop:
+        self.clock: Clock = config.clock or MonotonicClock()
+        self.slots: ConcurrencyLimiter | None = None
+        self.rate: RateLimiter | None = None
+        self.client: ChatClient | None = None
+        self.cache: Cache | None = None
+        self.progress: ProgressDisplay | None = None
+        self._rng = random.Random(config.seed)
+
+    # -- lifecycle -------------------------------------------------------------------------
+
+    async def __aenter__(self) -> Orchestrator:
+        cfg = self.config
+        if cfg.budget.usd is not None and cfg.prices.price(cfg.model) is None:
+            raise ConfigError(
+                "prices", f"no price for model {cfg.model!r}, so budget.usd cannot apply"
+            )
+        self.slots = ConcurrencyLimiter(cfg.concurrency)
+        self.rate = self._given_rate or LocalRateLimiter(
+            cfg.rpm, cfg.tpm, clock=self.clock, adapt_to_headers=cfg.adapt_to_headers
+        )
+        if self._given_cache is not None:
+            self.cache = self._given_cache
+        elif cfg.cache_path is not None:
+            self.cache = SQLiteCache(cfg.cache_path, synchronous=cfg.cache_synchronous)
+        else:
+            self.cache = MemoryCache()
+        if not cfg.replay:
+            client = ChatClient(
+                cfg.base_url,
+                cfg.model,
+                self.profile,
+                api_key_env=cfg.api_key_env,
+                timeouts=cfg.timeouts,
+                connections=cfg.concurrency,
+            )
+            try:
+                self.client = await client.__aenter__()
+            except Exception:
+                await self._close_cache()
+                raise
+        self.progress = ProgressDisplay(
+            self.accounting, enabled=cfg.progress, stream=self._progress_stream
+        )
+        self._open = True
+        return self
+
+    async def __aexit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self._open = False
+        pending = [f.task for f in self._flights.values() if not f.task.done()]
+        for task in pending:
+            task.cancel()
+        try:
+            if pending:
+                await asyncio.gather(*pending, return_exceptions=True)
+        finally:
+            try:
+                if self.client is not None:
+                    await self.client.close()
+                    self.client = None
+            finally:
+                await self._close_cache()
+                if self.progress is not None:
+                    self.progress.finish()
+
+    async def _close_cache(self) -> None:
+        if self.cache is not None and self._given_cache is None:
+            await self.cache.close()
+        self.cache = None
+
+    # -- public API ------------------------------------------------------------------------
+
+    async def submit(self, request: VLMRequest) -> VLMResult:
+        """The validated answer for `request`. Raises BudgetExhausted (not admitted), CacheMiss
+        (replay), RequestFailed (a final HTTP failure), AnswerInvalid (invalid after re-ask)."""
+        if not self._open or self.cache is None:
+            raise RuntimeError("Orchestrator: use it as `async with Orchestrator(config)`")
+        stats = self.accounting.role(request.role.value)
+        stats.submitted += 1
+        start = self.clock.now()
+        key = request.cache_key(self.config.model)
+        try:
+            hit = await self._from_cache(request, key, start)
+            if hit is not None:
+                stats.cache_hits += 1
+                stats.completed += 1
+                return hit
+            if self.config.replay:
+                raise CacheMiss(key, request.role.value, request.clip_id)
+            result = await self._join_or_lead(request, key, start, stats)
+        except OrchestratorError:
+            stats.errors += 1
+            raise
+        finally:
+            if self.progress is not None:
+                self.progress.update()
+        stats.completed += 1
+        return result
+
+    async def submit_many(
+        self, requests: Iterable[VLMRequest], *, return_exceptions: bool = False
+    ) -> list[Any]:
+        """Results in input order. Every submission runs to its end before this returns, so a
+        budget stop lets the admitted ones finish; then the first error is raised unless
+        `return_exceptions`, which puts each error in its place instead."""
+        batch = list(requests)
+        self.accounting.expected += len(batch)
+        tasks = [asyncio.ensure_future(self.submit(r)) for r in batch]
+        results = await asyncio.gather(*tasks, return_exceptions=True)
+        if not return_exceptions:
+            for item in results:
+                if isinstance(item, BaseException):
+                    raise item
+        return results
+
+    def summary(self) -> str:
+        return self.accounting.summary_table()
+
+    # -- internals -------------------------------------------------------------------------
+
+    async def _from_cache(self, request: VLMRequest, key: str, start: float) -> VLMResult | None:
+        assert self.cache is not None
+        record = await self.cache.get(key)
+        if record is None:
+            return None
+        try:
+            answer = request.answer_schema.validate(record.raw_text)
+        except AnswerInvalid:
+            log.warning("cache row %s no longer validates; asking again", key[:16])
+            return None
+        return VLMResult(
+            role=request.role,
+            answer=answer,
+            raw_text=record.raw_text,
+            usage=_zero_usage(self.clock.now() - start),
+            cache_key=key,
+            cached=True,
+            attempts=0,
+            latency_s=self.clock.now() - start,
+            clip_id=request.clip_id,
+            metadata=request.metadata,
+        )
+
+    async def _join_or_lead(
+        self, request: VLMRequest, key: str, start: float, stats: RoleStats
+    ) -> VLMResult:
+        flight = self._flights.get(key)
+        leader = flight is None
+        if flight is None:
+            estimate = request.estimate_tokens()
+            usd = self.config.prices.cost(self.config.model, estimate.prompt, estimate.completion)
+            reservation = self.budget.reserve(1, estimate.total, usd)
+            task = asyncio.get_running_loop().create_task(
+                self._execute(request, key, estimate, reservation, start)
+            )
+            flight = _Flight(task)
+            self._flights[key] = flight
+            task.add_done_callback(lambda t: self._flight_done(key, flight, reservation, t))
+        flight.waiters += 1
+        try:
+            result = await asyncio.shield(flight.task)
+        finally:
+            flight.waiters -= 1
+            # The last waiter gone: nobody wants the answer, so stop the work (and free its slot).
+            if flight.waiters == 0 and not flight.task.done():
+                flight.task.cancel()
+        if leader:
+            return result
+        stats.shared += 1
+        seconds = self.clock.now() - start
+        return dataclasses.replace(
+            result,
+            shared=True,
+            usage=_zero_usage(seconds),
+            latency_s=seconds,
+            clip_id=request.clip_id,
+            metadata=request.metadata,
+        )
+
+    def _flight_done(
+        self, key: str, flight: _Flight, reservation: Reservation, task: asyncio.Task[Any]
+    ) -> None:
+        if self._flights.get(key) is flight:
+            del self._flights[key]
+        self.budget.release(reservation)
+        if not task.cancelled():
+            task.exception()  # retrieved here, so a failure nobody awaited is not reported twice
+
+    def _charge(
+        self,
+        stats: RoleStats,
+        usage: dict[str, Any],
+        reservation: Reservation,
+        prompt: int,
+        completion: int,
+    ) -> None:
+        usd = self.config.prices.cost(self.config.model, prompt, completion)
+        self.budget.charge(1, prompt + completion, usd, reservation)
+        stats.requests += 1
+        stats.prompt_tokens += prompt
+        stats.completion_tokens += completion
+        stats.usd += usd
+        usage["requests"] += 1
+        usage["prompt_tokens"] += prompt
+        usage["completion_tokens"] += completion
+        usage["tokens"] += prompt + completion
+        usage["usd"] += usd
+
+    async def _attempt(
+        self, payload: bytes, estimate: TokenEstimate, priority: int
+    ) -> ChatResponse:
+        assert self.slots is not None and self.rate is not None and self.client is not None
+        async with self.slots.slot(priority):
+            permit = await self.rate.acquire(estimate.total, priority)
+            try:
+                response = await self.client.post(payload, estimate)
+            except AttemptError as err:
+                if err.headers:
+                    self.rate.observe_headers(err.headers)
+                self.rate.reconcile(permit, estimate.prompt if err.billed else 0)
+                raise
+            self.rate.observe_headers(response.headers)
+            self.rate.reconcile(permit, response.usage.total_tokens)
+            return response
+
+    async def _execute(
+        self,
+        request: VLMRequest,
+        key: str,
+        estimate: TokenEstimate,
+        reservation: Reservation,
+        start: float,
+    ) -> VLMResult:
+        cfg = self.config
+        role = request.role.value
+        stats = self.accounting.role(role)
+        policy = cfg.retry
+        priority = request.effective_priority(cfg.priorities)
+        schema = request.answer_schema
+        body = request.chat_body(self.profile, cfg.model)
+        payload = json.dumps(body).encode()
+        usage = _zero_usage(0.0)
+        attempts = 0
+        retries = 0
+        reasked = False
+        while True:
+            attempts += 1
+            try:
+                response = await self._attempt(payload, estimate, priority)
+            except AttemptError as err:
+                if err.billed:
+                    # Outcome unknown (timeout, dropped, broken body): the provider may bill it.
+                    self._charge(stats, usage, reservation, estimate.prompt, 0)
+                if err.status == 429 and err.retry_after:
+                    assert self.rate is not None
+                    self.rate.pause_until(self.clock.now() + err.retry_after)
+                if not err.retryable:
+                    raise RequestFailed(
+                        f"{role} request failed: {err}", attempts=attempts, last=err
+                    ) from None
+                if attempts >= policy.max_attempts:
+                    raise RequestFailed(
+                        f"{role} request: attempt cap {policy.max_attempts} reached, last {err}",
+                        attempts=attempts,
+                        last=err,
+                    ) from None
+                delay = policy.delay(retries + 1, err.retry_after, self._rng)
+                if delay is None:
+                    raise RequestFailed(
+                        f"{role} request: server asked to wait {err.retry_after:.0f} s, more than "
+                        f"retry.max_retry_after={policy.max_retry_after:.0f} s",
+                        attempts=attempts,
+                        last=err,
+                    ) from None
+                retries += 1
+                stats.retries += 1
+                log.info(
+                    "%s attempt %d failed (%s); retrying in %.2f s", role, attempts, err, delay
+                )
+                await self.clock.sleep(delay)
+                continue
+
+            self._charge(
+                stats,
+                usage,
+                reservation,
+                response.usage.prompt_tokens,
+                response.usage.completion_tokens,
+            )
+            if response.usage.prompt_estimated:
+                usage["prompt_tokens_estimated"] = True
+                stats.prompt_tokens_estimated += 1
+            try:
+                answer = schema.validate(response.text)
+            except AnswerInvalid as invalid:
+                if reasked or not cfg.reask or attempts >= policy.max_attempts:
+                    raise
+                reasked = True
+                stats.reasks += 1
+                log.info("%s answer invalid (%s); asking once more", role, invalid)
+                body = _reask_body(body, response.text, invalid)
+                payload = json.dumps(body).encode()
+                continue
+
+            seconds = self.clock.now() - start
+            usage["seconds"] = seconds
+            raw = response.text or ""
+            assert self.cache is not None
+            await self.cache.put(
+                CacheRecord(
+                    key=key,
+                    role=role,
+                    model=cfg.model,
+                    raw_text=raw,
+                    answer=_answer_json(answer),
+                    usage=dict(usage),
+                    attempts=attempts,
+                    created=time.time(),
+                )
+            )
+            stats.latencies.append(seconds)
+            return VLMResult(
+                role=request.role,
+                answer=answer,
+                raw_text=raw,
+                usage=MappingProxyType(dict(usage)),
+                cache_key=key,
+                cached=False,
+                attempts=attempts,
+                latency_s=seconds,
+                clip_id=request.clip_id,
+                metadata=request.metadata,
+            )
+
+    def __repr__(self) -> str:
+        return (
+            f"Orchestrator(provider={self.config.provider!r}, model={self.config.model!r}, "
+            f"open={self._open}, in_flight={len(self._flights)})"
+        )
+
+
+def _answer_json(answer: Any) -> dict[str, Any]:
+    if dataclasses.is_dataclass(answer) and not isinstance(answer, type):
+        return dataclasses.asdict(answer)
+    return dict(answer) if isinstance(answer, Mapping) else {"value": answer}
+
+
+def _reask_body(
+    body: dict[str, Any], bad_text: str | None, invalid: AnswerInvalid
+) -> dict[str, Any]:
+    """The same request with the invalid reply and a correction appended (one re-ask)."""
+    messages = [
+        *body["messages"],
+        {"role": "assistant", "content": bad_text or ""},
+        {
+            "role": "user",
+            "content": (
+                f"Your reply was not valid ({invalid.field}: {invalid.message}). Reply again with "
+                "only a JSON object that matches the requested schema."
+            ),
+        },
+    ]
+    return {**body, "messages": messages}
