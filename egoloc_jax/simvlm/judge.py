@@ -1,0 +1,161 @@
+"""The three roles, judged from perceived contact states, then passed through the error model.
+
+- Discriminator: the left crop's state against the right crop's: apart then touching is contact,
+  touching then apart is separation, no change is neither.
+- Localizer: the first tile where the state becomes in-contact (contact) or becomes not-in-contact
+  after contact (separation). With no such change visible, the tile whose state is the most
+  ambiguous, ties going to the middle. In the second round the rejected tile is never answered.
+- Checker: yes when the frame shows what the target names: the hand touching an object (contact), or
+  the hand free but still near the object (separation, "just released").
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from egoloc_jax.simvlm.errors import ErrorModel
+from egoloc_jax.simvlm.images import decode_data_url, split_grid, split_pair
+from egoloc_jax.simvlm.perception import ContactState, PerceptionParams, judge_contact
+from egoloc_jax.simvlm.request import ParsedRequest, RequestError
+
+__all__ = ["Judgement", "judge_request", "localize"]
+
+# How near a free hand must be to an object, as a fraction of the frame diagonal, for the checker to
+# call it "just released".
+RELEASE_NEAR_FRACTION = 0.12
+
+
+@dataclass(frozen=True)
+class Judgement:
+    """An answer, with what it rests on. `perceived` is the answer before the error model."""
+
+    role: str
+    answer: dict[str, Any]
+    perceived: str | int
+    erred: bool
+    states: tuple[ContactState, ...]
+    image_sizes: tuple[tuple[int, int], ...]
+
+    def content(self) -> str:
+        return json.dumps(self.answer, separators=(", ", ": "))
+
+
+def _word(state: ContactState) -> str:
+    if not state.hand_visible:
+        return "no hand"
+    return "touching" if state.in_contact else "apart"
+
+
+def localize(states: list[ContactState], target: str, rejected: int | None = None) -> int:
+    """The 1-based tile a perfect judge answers for these per-tile states."""
+    n = len(states)
+    c = [s.in_contact for s in states]
+    if target == "contact":
+        preferred = [k for k in range(1, n) if c[k] and not c[k - 1]]
+        preferred += [k for k in range(n) if c[k]]
+    else:
+        preferred = [k for k in range(1, n) if c[k - 1] and not c[k]]
+    mid = (n - 1) / 2.0
+    by_doubt = sorted(range(n), key=lambda k: (round(abs(states[k].score - 0.5), 3), abs(k - mid)))
+    for k in preferred + by_doubt:
+        if k + 1 != rejected:
+            return k + 1
+    return 1
+
+
+def _decode_all(parsed: ParsedRequest) -> list[np.ndarray]:
+    return [decode_data_url(part.url, field=part.field) for part in parsed.images]
+
+
+def judge_request(
+    parsed: ParsedRequest,
+    key: str,
+    errors: ErrorModel,
+    params: PerceptionParams | None = None,
+    images: list[np.ndarray] | None = None,
+) -> Judgement:
+    """Judge a parsed request. `key` (the request's content hash) seeds the error draw."""
+    pictures = images if images is not None else _decode_all(parsed)
+    sizes = tuple((int(im.shape[1]), int(im.shape[0])) for im in pictures)
+    first = pictures[0]
+
+    if parsed.role == "discriminator":
+        left, right = split_pair(first)
+        sl, sr = judge_contact(left, params), judge_contact(right, params)
+        if not sl.in_contact and sr.in_contact:
+            seen = "contact"
+        elif sl.in_contact and not sr.in_contact:
+            seen = "separation"
+        else:
+            seen = "neither"
+        final, erred = errors.discriminator_answer(seen, key)
+        if erred:
+            reasoning = f"The hand-object state seems to change between the crops; I judge {final}."
+        else:
+            reasoning = (
+                f"Left (earlier): {sl.describe()}. Right (later): {sr.describe()}. "
+                + {
+                    "contact": "The hand comes into contact.",
+                    "separation": "The hand lets go of the object.",
+                    "neither": "The hand-object state does not change.",
+                }[final]
+            )
+        return Judgement(
+            "discriminator", {"reasoning": reasoning, "answer": final}, seen, erred, (sl, sr), sizes
+        )
+
+    if parsed.role == "localizer":
+        if parsed.grid is None:
+            raise RequestError("messages", "the localizer's text has no 'Layout: R x C grid' line")
+        rows, cols = parsed.grid
+        tiles = rows * cols
+        states = [judge_contact(t, params) for t in split_grid(first, rows, cols)]
+        seen_tile = localize(states, parsed.target, parsed.rejected_tile)
+        final_tile, erred = errors.localizer_answer(
+            seen_tile, tiles, key, rejected=parsed.rejected_tile
+        )
+        seq = ", ".join(f"{k + 1} {_word(s)}" for k, s in enumerate(states))
+        verb = "first touches the object" if parsed.target == "contact" else "first lets go"
+        if erred:
+            reasoning = f"Looking across the tiles, the hand {verb} around tile {final_tile}."
+        else:
+            reasoning = f"Tiles: {seq}. The hand {verb} in tile {final_tile}."
+        if parsed.rejected_tile is not None:
+            reasoning = f"Tile {parsed.rejected_tile} was rejected. " + reasoning
+        return Judgement(
+            "localizer",
+            {"reasoning": reasoning, "frame": int(final_tile)},
+            seen_tile,
+            erred,
+            tuple(states),
+            sizes,
+        )
+
+    if parsed.role == "checker":
+        s = judge_contact(first, params)
+        if parsed.target == "contact":
+            seen = "yes" if s.in_contact else "no"
+        else:
+            near = RELEASE_NEAR_FRACTION * math.hypot(*first.shape[:2])
+            released = s.hand_visible and s.object_visible and not s.in_contact
+            seen = "yes" if released and s.gap_px <= near else "no"
+        final, erred = errors.checker_answer(seen, key)
+        wanted = "touching the object" if parsed.target == "contact" else "just released"
+        if erred:
+            reasoning = f"The hand seems {'' if final == 'yes' else 'not '}{wanted}."
+        else:
+            reasoning = (
+                f"The frame shows {s.describe()}; the hand is "
+                + ("" if final == "yes" else "not ")
+                + f"{wanted}."
+            )
+        return Judgement(
+            "checker", {"reasoning": reasoning, "answer": final}, seen, erred, (s,), sizes
+        )
+
+    raise RequestError("response_format.json_schema.name", f"unknown role {parsed.role!r}")

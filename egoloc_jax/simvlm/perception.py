@@ -1,0 +1,258 @@
+"""What the simulated VLM sees in one picture: is the hand touching an object?
+
+It reads pixels only. Skin is the one warm, low-saturation colour of the synthetic world and objects
+are saturated (egoloc_jax.synth.palette), so two colour classifiers, tolerant of shading, JPEG and
+noise, find the hand and the objects. A hand is judged in contact when its skin borders an object
+region (after a small dilation) along enough of the object's outline and from enough directions that
+the fingers look closed on it, or along a long stretch of the outline from any side. Depth is never used: a hand passing in front of an object looks like
+contact, the same 2D mistake a real VLM makes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from egoloc_jax.synth import palette
+
+__all__ = [
+    "ContactState",
+    "PerceptionParams",
+    "classify_pixels",
+    "judge_contact",
+]
+
+OBJECT_NAMES = ("red", "blue", "green", "yellow", "purple", "cyan", "magenta")
+
+
+def _hue_deg(rgb: tuple[int, int, int]) -> float:
+    r, g, b = (c / 255.0 for c in rgb)
+    mx, mn = max(r, g, b), min(r, g, b)
+    d = mx - mn
+    if d == 0:
+        return 0.0
+    if mx == r:
+        h = ((g - b) / d) % 6.0
+    elif mx == g:
+        h = (b - r) / d + 2.0
+    else:
+        h = (r - g) / d + 4.0
+    return (60.0 * h) % 360.0
+
+
+SKIN_HUE = _hue_deg(palette.SKIN)
+OBJECT_HUES = np.array([_hue_deg(c) for c in palette.OBJECT_COLOURS], dtype=np.float32)
+
+
+@dataclass(frozen=True)
+class PerceptionParams:
+    """Thresholds of the colour classifiers and of the contact test.
+
+    Hue is in degrees, saturation and value in [0, 1]. Pixel sizes are for a 480-pixel short side
+    and scale with the picture, so that grid tiles and crops are judged alike.
+    """
+
+    skin_hue_halfwidth: float = 13.0
+    skin_sat_min: float = 0.18
+    skin_sat_max: float = 0.58
+    skin_val_min: float = 0.18
+    object_sat_min: float = 0.45
+    object_val_min: float = 0.16
+    object_hue_tolerance: float = 22.0
+    touch_radius_px: float = 3.0
+    open_radius_px: float = 1.5
+    min_skin_fraction: float = 0.0015
+    min_object_fraction: float = 0.0008
+    # Contact: the object outline next to skin, as a fraction of its perimeter, and the angle around
+    # the object's centre that the touching skin spans (fingers on opposite sides span about 180).
+    min_touch_fraction: float = 0.06
+    min_coverage_deg: float = 100.0
+    # Or skin along this much of the outline, from any direction (a hand lying across the object).
+    long_touch_fraction: float = 0.22
+
+
+@dataclass(frozen=True)
+class ContactState:
+    """The hand-object state seen in one picture.
+
+    `score` is in [0, 1]; at least 0.5 means in contact, and the distance from 0.5 says how clear the
+    picture is (the localizer's fallback picks the most ambiguous tile by it).
+    """
+
+    in_contact: bool
+    score: float
+    hand_visible: bool
+    object_visible: bool
+    gap_px: float
+    touch_px: int
+    coverage_deg: float
+    object_name: str | None
+
+    def describe(self) -> str:
+        if not self.hand_visible:
+            return "no hand visible"
+        if not self.object_visible:
+            return "the hand, with no object near it"
+        name = self.object_name or "an"
+        if self.in_contact:
+            return f"fingers closed on the {name} object"
+        if self.touch_px > 0:
+            return f"the hand brushing the {name} object without gripping it"
+        return f"the hand apart from the {name} object (gap about {self.gap_px:.0f} px)"
+
+
+def _disk(radius: float) -> np.ndarray:
+    r = max(1, round(radius))
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+
+
+def classify_pixels(
+    image_bgr: np.ndarray, params: PerceptionParams | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Per-pixel classes of an 8-bit BGR image: (skin mask, object class index or -1).
+
+    Hue and saturation do not change when shading scales a colour, which is why the classes are
+    drawn in HSV rather than RGB.
+    """
+    p = params or PerceptionParams()
+    hsv = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV_FULL)
+    hue, sat, val = hsv[..., 0], hsv[..., 1], hsv[..., 2]
+    skin_lut, object_lut = _hue_luts(p)
+    skin = (
+        skin_lut[hue]
+        & (sat >= round(p.skin_sat_min * 255))
+        & (sat <= round(p.skin_sat_max * 255))
+        & (val >= round(p.skin_val_min * 255))
+    )
+    saturated = (sat >= round(p.object_sat_min * 255)) & (val >= round(p.object_val_min * 255))
+    objects = np.where(saturated, object_lut[hue], np.int8(-1))
+    return skin, objects
+
+
+def _hue_luts(p: PerceptionParams) -> tuple[np.ndarray, np.ndarray]:
+    """Lookup tables from OpenCV's 8-bit full-range hue to the skin test and the object class:
+    indexing a table is many times cheaper than per-pixel hue distances."""
+    key = (p.skin_hue_halfwidth, p.object_hue_tolerance)
+    cached = _LUT_CACHE.get(key)
+    if cached is None:
+        degrees = np.arange(256, dtype=np.float32) * (360.0 / 256.0)
+        skin_dist = np.abs((degrees - SKIN_HUE + 180.0) % 360.0 - 180.0)
+        dist = np.abs((degrees[:, None] - OBJECT_HUES + 180.0) % 360.0 - 180.0)
+        nearest = np.argmin(dist, axis=1)
+        ok = dist[np.arange(256), nearest] <= p.object_hue_tolerance
+        cached = (skin_dist <= p.skin_hue_halfwidth, np.where(ok, nearest, -1).astype(np.int8))
+        _LUT_CACHE[key] = cached
+    return cached
+
+
+_LUT_CACHE: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _clean(mask: np.ndarray, open_kernel: np.ndarray, min_area: int) -> np.ndarray:
+    """Opening, then dropping small components: this removes JPEG colour fringes at edges, thin
+    strokes of tile numbers and grid borders, and speckle noise."""
+    opened = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, open_kernel)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(opened, connectivity=8)
+    keep = np.zeros(n, dtype=bool)
+    keep[1:] = stats[1:, cv2.CC_STAT_AREA] >= min_area
+    return keep[labels]
+
+
+def _coverage_deg(ys: np.ndarray, xs: np.ndarray, cy: float, cx: float) -> float:
+    """The smallest arc around (cy, cx) holding every touching pixel, in degrees."""
+    if ys.size == 0:
+        return 0.0
+    angles = np.sort(np.degrees(np.arctan2(ys - cy, xs - cx)) % 360.0)
+    gaps = np.diff(np.concatenate([angles, angles[:1] + 360.0]))
+    return float(360.0 - gaps.max())
+
+
+def judge_contact(image_bgr: np.ndarray, params: PerceptionParams | None = None) -> ContactState:
+    """Judge whether the hand in one picture (a frame, a crop or a grid tile) touches an object."""
+    p = params or PerceptionParams()
+    h, w = image_bgr.shape[:2]
+    scale = max(min(h, w), 1) / 480.0
+    area = h * w
+    skin_raw, obj_raw = classify_pixels(image_bgr, p)
+    open_kernel = _disk(max(1.0, p.open_radius_px * scale))
+    skin = _clean(skin_raw, open_kernel, max(12, round(p.min_skin_fraction * area)))
+    hand_visible = bool(skin.any())
+
+    min_obj = max(12, round(p.min_object_fraction * area))
+    touch_kernel = _disk(max(1.0, p.touch_radius_px * scale))
+    skin_near = cv2.dilate(skin.astype(np.uint8), touch_kernel).astype(bool)
+    erode_kernel = np.ones((3, 3), np.uint8)
+
+    best: tuple[float, int, float, str | None] = (0.0, 0, 0.0, None)
+    any_object = np.zeros((h, w), dtype=bool)
+    counts = np.bincount((obj_raw.ravel().astype(np.int16) + 1), minlength=len(OBJECT_NAMES) + 1)
+    for cls in np.nonzero(counts[1:] >= min_obj)[0]:
+        opened = cv2.morphologyEx((obj_raw == cls).astype(np.uint8), cv2.MORPH_OPEN, open_kernel)
+        n, labels, stats, centroids = cv2.connectedComponentsWithStats(opened, connectivity=8)
+        for i in range(1, n):
+            x, y, bw, bh, comp_area = stats[i]
+            if comp_area < min_obj:
+                continue
+            # Work inside the component's box (one pixel wider for the outline): whole-image
+            # masks per component would cost most of the time.
+            y0, x0 = max(y - 1, 0), max(x - 1, 0)
+            y1, x1 = min(y + bh + 1, h), min(x + bw + 1, w)
+            comp = labels[y0:y1, x0:x1] == i
+            any_object[y0:y1, x0:x1] |= comp
+            eroded = cv2.erode(comp.astype(np.uint8), erode_kernel, borderValue=1).astype(bool)
+            boundary = comp & ~eroded
+            perimeter = max(int(boundary.sum()), 1)
+            ys, xs = np.nonzero(boundary & skin_near[y0:y1, x0:x1])
+            if ys.size == 0:
+                continue
+            cx, cy = centroids[i]
+            coverage = _coverage_deg(ys + float(y0), xs + float(x0), cy, cx)
+            fraction = ys.size / perimeter
+            quality = 0.5 * min(1.0, fraction / (2.0 * p.min_touch_fraction)) + 0.5 * min(
+                1.0, coverage / (1.5 * p.min_coverage_deg)
+            )
+            closed = fraction >= p.min_touch_fraction and coverage >= p.min_coverage_deg
+            if closed or fraction >= p.long_touch_fraction:
+                score = 0.5 + 0.5 * quality
+            else:
+                score = 0.38 + 0.11 * quality
+            if score > best[0]:
+                best = (score, int(ys.size), coverage, OBJECT_NAMES[int(cls)])
+
+    object_visible = bool(any_object.any())
+    if best[1] > 0:
+        gap = 0.0  # touching: no gap to measure
+    elif hand_visible and object_visible:
+        free = (~any_object).astype(np.uint8)
+        dist = cv2.distanceTransform(free, cv2.DIST_L2, 3)
+        skin_ys, skin_xs = np.nonzero(skin)
+        closest = int(np.argmin(dist[skin_ys, skin_xs]))
+        gap = float(dist[skin_ys[closest], skin_xs[closest]])
+    else:
+        gap = math.inf
+
+    score, touch_px, coverage, name = best
+    if touch_px == 0:
+        if math.isfinite(gap):
+            diag = math.hypot(h, w)
+            score = 0.36 * math.exp(-gap / (0.08 * diag))
+            # Name the nearest object's colour for the reasoning text.
+            oys, oxs = np.nonzero(any_object)
+            d2 = (oys - skin_ys[closest]) ** 2 + (oxs - skin_xs[closest]) ** 2
+            j = int(np.argmin(d2))
+            name = OBJECT_NAMES[int(obj_raw[oys[j], oxs[j]])]
+        else:
+            score = 0.0
+    return ContactState(
+        in_contact=score >= 0.5,
+        score=float(score),
+        hand_visible=hand_visible,
+        object_visible=object_visible,
+        gap_px=0.0 if touch_px else gap,
+        touch_px=touch_px,
+        coverage_deg=coverage,
+        object_name=name,
+    )
