@@ -1,0 +1,65 @@
+"""The N_adj^2 window around an anchor: centred, in range, and where the paper puts the anchor."""
+
+from __future__ import annotations
+
+import pytest
+
+from egoloc_jax.visual import window_frames
+
+
+@pytest.mark.parametrize("n_adj", [2, 3, 4, 5, 6])
+@pytest.mark.parametrize("num_frames", [36, 37, 50, 200])
+def test_window_is_consecutive_in_range_and_holds_the_anchor(n_adj, num_frames):
+    n = n_adj * n_adj
+    for anchor in range(num_frames):
+        w = window_frames(anchor, n_adj, num_frames)
+        assert len(w.frames) == n == w.n_tiles
+        assert w.frames == tuple(range(w.frames[0], w.frames[0] + n))
+        assert 0 <= w.frames[0] and w.frames[-1] < num_frames
+        assert w.frames[w.anchor_tile - 1] == anchor == w.tile_frame(w.anchor_tile)
+        before, after = (n - 1) // 2, n // 2
+        if before <= anchor < num_frames - after:
+            # Away from the ends: centred, the later side taking the extra frame of an even count.
+            assert w.anchor_tile == before + 1
+            assert w.frames[0] == anchor - before and w.frames[-1] == anchor + after
+
+
+def test_anchor_tile_matches_the_paper():
+    # Paper Fig. 3: N_adj = 4, the anchor holds number 8. N_adj = 3: the centre tile.
+    assert window_frames(100, 4, 300).anchor_tile == 8
+    assert window_frames(100, 3, 300).anchor_tile == 5
+    assert window_frames(100, 2, 300).frames == (99, 100, 101, 102)
+
+
+def test_window_shifts_at_the_clip_ends():
+    assert window_frames(0, 2, 10).frames == (0, 1, 2, 3)
+    assert window_frames(0, 2, 10).anchor_tile == 1
+    assert window_frames(9, 2, 10).frames == (6, 7, 8, 9)
+    assert window_frames(9, 2, 10).anchor_tile == 4
+
+
+def test_short_clip_shows_every_frame_then_repeats_the_last():
+    w = window_frames(1, 2, 3)
+    assert w.frames == (0, 1, 2, 2)
+    assert w.anchor_tile == 2
+    w = window_frames(0, 3, 1)
+    assert w.frames == (0,) * 9 and w.anchor_tile == 1
+    assert list(w.frames) == sorted(w.frames)
+
+
+def test_tile_map_and_errors():
+    w = window_frames(10, 2, 30)
+    assert w.tile_map() == {1: 9, 2: 10, 3: 11, 4: 12}
+    assert (w.first, w.last, w.rows, w.cols) == (9, 12, 2, 2)
+    with pytest.raises(ValueError, match="frame"):
+        w.tile_frame(0)
+    with pytest.raises(ValueError, match="frame"):
+        w.tile_frame(5)
+    with pytest.raises(ValueError, match="n_adj"):
+        window_frames(0, 1, 10)
+    with pytest.raises(ValueError, match="n_adj"):
+        window_frames(0, 7, 100)
+    with pytest.raises(ValueError, match="anchor"):
+        window_frames(10, 2, 10)
+    with pytest.raises(ValueError, match="num_frames"):
+        window_frames(0, 2, 0)
