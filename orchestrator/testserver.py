@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import asyncio
 import json
+import struct
+import zlib
 from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -22,7 +24,7 @@ from typing import Any
 
 from aiohttp import web
 
-__all__ = ["Fault", "FaultServer", "default_answer"]
+__all__ = ["Fault", "FaultServer", "default_answer", "tiny_png"]
 
 
 @dataclass
@@ -51,6 +53,24 @@ class Fault:
         if head in ("ok", "drop", "malformed"):
             return cls(head)
         raise ValueError(f"Fault.parse: unknown fault {spec!r}")
+
+
+def tiny_png(width: int = 8, height: int = 8, value: int = 0) -> bytes:
+    """A real, valid grey PNG of the given size (stdlib only), for requests in tests."""
+    row = b"\x00" + bytes([value & 0xFF]) * width  # filter byte 0, then the pixels
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return (
+            struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+        )
+
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", ihdr)
+        + chunk(b"IDAT", zlib.compress(row * height))
+        + chunk(b"IEND", b"")
+    )
 
 
 def _schema_of(body: Mapping[str, Any]) -> Mapping[str, Any]:
