@@ -53,6 +53,7 @@ def test_prompts_load_with_id_version_and_hash(role):
     assert re.fullmatch(r"[0-9a-f]{64}", p.sha256)
     assert load_prompt(role, "v1") == p == load_prompt(role, 1)
     assert "v1" in available_versions(role)
+    assert p.cache_version == f"v1+{p.sha256[:16]}"
 
 
 @pytest.mark.parametrize("role", ROLES)

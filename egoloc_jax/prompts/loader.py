@@ -76,6 +76,12 @@ class Prompt:
     file: str = field(default="", compare=False)
 
     @property
+    def cache_version(self) -> str:
+        """`vN+<sha256 prefix>`: the `prompt_version` a request records. The hash makes an edit of
+        a shipped file, even without a version bump, change every cache key that uses it."""
+        return f"{self.version}+{self.sha256[:16]}"
+
+    @property
     def attribute_specific(self) -> bool:
         return "" not in self.user_templates
 
