@@ -70,6 +70,7 @@ def test_pack_round_trip_equals_png_decode(tmp_path: Path) -> None:
         np.testing.assert_array_equal(packed.depth_stack([3, 1]), from_png[[3, 1]])
         np.testing.assert_array_equal(packed.read_depth(2), from_png[2])
     np.testing.assert_array_equal(from_png, png_depth(tmp_path / "c"))
+    assert open_clip(tmp_path / "c", use_packed=False).depth_source == "png"
     assert pack_clip(packed)[0] == "fresh"
     assert pack_clip(packed, force=True)[0] == "packed"
     assert validate_clip(tmp_path / "c") == []

@@ -76,6 +76,7 @@ class ClipReader:
         rgb_files: dict[int, str] | None,
         depth_files: dict[int, str] | None,
         pool: Executor | None = None,
+        use_packed: bool = True,
     ) -> None:
         self.path = path
         self.name = path.name
@@ -90,7 +91,9 @@ class ClipReader:
                 path / "rgb.mp4", f"{rel}/rgb.mp4", size=(meta.height, meta.width)
             )
         self._lock = threading.Lock()
-        self._packed: pack.PackedDepthState | None = None
+        self._packed: pack.PackedDepthState | None = (
+            None if use_packed else pack.PackedDepthState("absent", "", "not asked for")
+        )
         self._hands: tuple[HandFrame, ...] | None = None
         self._unit = np.float32(meta.depth_unit_m or 0.0)
 
@@ -224,12 +227,23 @@ class ClipReader:
         )
         out = np.empty((len(idx), self.meta.height, self.meta.width), dtype=np.float32)
         packed = self._packed_array()
+        if packed is None:
 
-        def one(i: int) -> None:
-            t = idx[i]
-            self._metres(packed[t] if packed is not None else self.depth_png_raw(t), out[i])
+            def one(i: int) -> None:
+                self._metres(self.depth_png_raw(idx[i]), out[i])
 
-        map_in_pool(one, range(len(idx)), self._pool)
+            map_in_pool(one, range(len(idx)), self._pool)
+            return out
+
+        # A packed frame converts in well under a millisecond, less than a task's overhead: give
+        # each worker a run of frames. NumPy releases the GIL inside each multiply.
+        per_task = max(1, (2**22) // max(1, self.meta.height * self.meta.width))
+
+        def run(start: int) -> None:
+            for i in range(start, min(start + per_task, len(idx))):
+                self._metres(packed[idx[i]], out[i])
+
+        map_in_pool(run, range(0, len(idx), per_task), self._pool)
         return out
 
     # Side files
@@ -278,11 +292,13 @@ def open_clip(
     *,
     root: str | os.PathLike[str] | None = None,
     pool: Executor | None = None,
+    use_packed: bool = True,
 ) -> ClipReader:
     """Open the clip folder at `path`, checking meta.json and that every frame file is present.
 
     Raises ClipFormatError naming the file (relative to `root`, default the clip's parent, that
     is its corpus) and the field. `pool` decodes frames (default: the shared decode pool).
+    `use_packed=False` ignores a packed depth and always decodes the PNGs.
     """
     clip = Path(path)
     rel = relative_name(clip, Path(root) if root is not None else clip.parent)
@@ -313,4 +329,12 @@ def open_clip(
         listing = list_frames(clip / "depth", f"{rel}/depth", DEPTH_EXTS, meta.num_frames)
         _raise_first(listing.count_problems)
         depth_files = listing.frames
-    return ClipReader(clip, meta, rel=rel, rgb_files=rgb_files, depth_files=depth_files, pool=pool)
+    return ClipReader(
+        clip,
+        meta,
+        rel=rel,
+        rgb_files=rgb_files,
+        depth_files=depth_files,
+        pool=pool,
+        use_packed=use_packed,
+    )
