@@ -204,3 +204,12 @@ def test_iter_corpus_is_sorted_lazy_and_never_raises(tmp_path: Path) -> None:
     assert entries[2].error.file == "c_no_meta/meta.json"
     gen = iter_corpus(corpus)
     assert next(gen).name == "a"  # a generator: later clips are not opened yet
+
+
+def test_a_clip_folder_is_a_corpus_of_one(tmp_path: Path) -> None:
+    write_clip(make_clip(), tmp_path / "solo")
+    entries = list(iter_corpus(tmp_path / "solo"))
+    assert [(e.name, e.ok) for e in entries] == [("solo", True)]
+    assert entries[0].reader is not None and entries[0].reader.rel == "solo"
+    with pytest.raises(ClipFormatError):
+        list(iter_corpus(tmp_path / "missing"))

@@ -53,7 +53,7 @@ class Progress:
 
     def update(self, done: int, failed: int) -> None:
         now = time.monotonic()
-        if not self.enabled or now - self.last < self.every:
+        if not self.enabled or done >= self.total or now - self.last < self.every:
             return
         self.last = now
         rate = done / max(now - self.start, 1e-9)
