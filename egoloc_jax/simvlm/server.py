@@ -94,9 +94,11 @@ class SimVLMServer:
 
     async def start(self) -> str:
         """Bind (port 0 picks a free one) and return the base URL, e.g. http://127.0.0.1:P/v1."""
-        self._runner = web.AppRunner(self.app(), access_log=None, handle_signals=False)
+        self._runner = web.AppRunner(
+            self.app(), access_log=None, handle_signals=False, shutdown_timeout=1.0
+        )
         await self._runner.setup()
-        site = web.TCPSite(self._runner, self.config.host, self.config.port, shutdown_timeout=1.0)
+        site = web.TCPSite(self._runner, self.config.host, self.config.port)
         await site.start()
         server = site._server
         sockets = getattr(server, "sockets", None) or []
