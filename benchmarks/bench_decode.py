@@ -9,7 +9,8 @@ resolution, in frames per second of float32 metres [H, W]:
 - PNG, one thread: decode each uint16 PNG and convert to metres, in a loop;
 - PNG, thread pool: the same through ClipReader.depth_stack (the shared decode pool);
 - packed, one thread: read_depth from the memory map, frame by frame;
-- packed, thread pool: depth_stack from the memory map (every pixel converted to metres);
+- packed, thread pool: depth_stack from the memory map (every pixel converted to metres), into
+  a new array, and into a reused `out=` buffer (no page faults of a fresh allocation);
 - floor: reading an in-memory float32 frame once (a sum over it), the bandwidth bound.
 
 Files are in the page cache (a warm-up pass runs first): this measures decode, not the disk.
@@ -110,6 +111,10 @@ def bench_clip(png: ClipReader, packed: ClipReader | None, frames: int, repeats:
 
         results["packed, one thread"] = median_fps(packed_single, n, repeats)
         results["packed, thread pool"] = median_fps(lambda: packed.depth_stack(idx), n, repeats)
+        buffer = np.empty((n, png.meta.height, png.meta.width), np.float32)
+        results["packed, pool, reused out"] = median_fps(
+            lambda: packed.depth_stack(idx, out=buffer), n, repeats
+        )
     stack = png.depth_stack(idx)
 
     def floor() -> None:

@@ -60,6 +60,17 @@ def _check_index(t: int, num_frames: int) -> int:
     return t
 
 
+def _output(out: np.ndarray | None, shape: tuple[int, ...], dtype: type) -> np.ndarray:
+    if out is None:
+        return np.empty(shape, dtype=dtype)
+    if out.shape != shape or out.dtype != dtype or not out.flags.c_contiguous:
+        raise ValueError(
+            f"out must be a C-contiguous {np.dtype(dtype)} array of shape {shape}, got "
+            f"{out.dtype} {out.shape}"
+        )
+    return out
+
+
 class ClipReader:
     """One clip folder, opened. Build it with `open_clip`.
 
@@ -151,6 +162,11 @@ class ClipReader:
                     )
             return self._packed.array
 
+    def _indices(self, indices: Sequence[int] | None) -> list[int]:
+        if indices is None:
+            return list(range(self.num_frames))
+        return [_check_index(t, self.num_frames) for t in indices]
+
     # RGB
 
     def read_rgb(self, t: int) -> np.ndarray:
@@ -166,14 +182,16 @@ class ClipReader:
             path.read_bytes(), name.rsplit(".", 1)[1], f"{self.rel}/rgb/{name}", size=size
         )
 
-    def rgb_frames(self, indices: Sequence[int] | None = None) -> np.ndarray:
-        """Frames at `indices` (default: all) as uint8 [N, H, W, 3] RGB."""
-        idx = (
-            list(range(self.num_frames))
-            if indices is None
-            else [_check_index(t, self.num_frames) for t in indices]
-        )
-        out = np.empty((len(idx), self.meta.height, self.meta.width, 3), dtype=np.uint8)
+    def rgb_frames(
+        self, indices: Sequence[int] | None = None, *, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Frames at `indices` (default: all) as uint8 [N, H, W, 3] RGB.
+
+        `out`, if given, is filled and returned: reusing one buffer across clips saves the
+        page faults of a fresh allocation, which cost as much as reading packed data.
+        """
+        idx = self._indices(indices)
+        out = _output(out, (len(idx), self.meta.height, self.meta.width, 3), np.uint8)
         if self._video is not None:
             # A video decodes forward in one stream; threads would only fight over its lock.
             for i, frame in enumerate(self._video.read_many(idx)):
@@ -217,15 +235,13 @@ class ClipReader:
         raw = packed[t] if packed is not None else self.depth_png_raw(t)
         return self._metres(raw)
 
-    def depth_stack(self, indices: Sequence[int] | None = None) -> np.ndarray:
-        """Depth at `indices` (default: all) as float32 [N, H, W] metres."""
+    def depth_stack(
+        self, indices: Sequence[int] | None = None, *, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Depth at `indices` (default: all) as float32 [N, H, W] metres (`out`: as rgb_frames)."""
         self._require_depth()
-        idx = (
-            list(range(self.num_frames))
-            if indices is None
-            else [_check_index(t, self.num_frames) for t in indices]
-        )
-        out = np.empty((len(idx), self.meta.height, self.meta.width), dtype=np.float32)
+        idx = self._indices(indices)
+        out = _output(out, (len(idx), self.meta.height, self.meta.width), np.float32)
         packed = self._packed_array()
         if packed is None:
 
