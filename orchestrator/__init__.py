@@ -34,6 +34,7 @@ from .schemas import (
     DiscriminatorAnswer,
     LocalizerAnswer,
     localizer_schema,
+    role_schema,
 )
 from .tokens import TokenEstimate, image_size, image_tokens
 
@@ -99,4 +100,5 @@ __all__ = [
     "parse_error_body",
     "parse_retry_after",
     "percentile",
+    "role_schema",
 ]

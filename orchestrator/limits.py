@@ -197,10 +197,28 @@ class SlidingWindowBucket:
 
 @dataclass
 class _ServerCap:
-    """What the endpoint last said: `remaining` more until `until` (our clock)."""
+    """The endpoint's own count, from its last headers: `level` left at time `at`, refilling at
+    `rate` per second up to `capacity`, and irrelevant after `until` (its full reset)."""
 
-    remaining: float
+    level: float
+    at: float
+    rate: float
+    capacity: float
     until: float
+
+    def available(self, now: float) -> float:
+        return min(self.capacity, self.level + max(0.0, now - self.at) * self.rate)
+
+    def wait(self, need: float, now: float) -> float:
+        deficit = need - self.available(now)
+        if deficit <= 0:
+            return 0.0
+        by_refill = deficit / self.rate if self.rate > 0 else math.inf
+        return min(by_refill, self.until - now)
+
+    def debit(self, need: float, now: float) -> None:
+        self.level = self.available(now) - need
+        self.at = now
 
 
 @dataclass
@@ -236,11 +254,14 @@ class LocalRateLimiter:
         *,
         clock: Clock | None = None,
         window: float = 60.0,
+        margin: float = 0.0,
         adapt_to_headers: bool = True,
     ) -> None:
         self.clock: Clock = clock or MonotonicClock()
-        self.requests = SlidingWindowBucket(rpm, window)
-        self.tokens = SlidingWindowBucket(tpm, window)
+        # `margin` keeps each debit a little longer than the window: a request is counted by the
+        # endpoint when it arrives, a network delay after we debit it, and that delay varies.
+        self.requests = SlidingWindowBucket(rpm, window + margin)
+        self.tokens = SlidingWindowBucket(tpm, window + margin)
         self.configured = (rpm, tpm)
         self.adapt = adapt_to_headers
         self._server: dict[str, _ServerCap] = {}
@@ -261,8 +282,8 @@ class LocalRateLimiter:
                 continue
             if now >= cap.until:
                 del self._server[name]
-            elif cap.remaining < need:
-                wait = max(wait, cap.until - now)
+            else:
+                wait = max(wait, cap.wait(need, now))
         return max(0.0, wait)
 
     def _pass_turn(self) -> None:
@@ -289,7 +310,7 @@ class LocalRateLimiter:
         for name, need in (("requests", 1), ("tokens", tokens)):
             cap = self._server.get(name)
             if cap is not None:
-                cap.remaining -= need
+                cap.debit(need, now)
         return RatePermit(
             tokens=tokens,
             at=now,
@@ -320,8 +341,18 @@ class LocalRateLimiter:
                 bucket.limit = limit if configured is None else min(configured, limit)
             remaining = _number(lowered.get(f"x-ratelimit-remaining-{name}"))
             reset = parse_duration(lowered.get(f"x-ratelimit-reset-{name}"))
-            if remaining is not None and reset is not None and reset > 0:
-                self._server[name] = _ServerCap(remaining=remaining, until=now + reset)
+            if remaining is None or reset is None or reset <= 0:
+                continue
+            # `reset` is the time until the endpoint's count is whole again, so it refills
+            # (limit - remaining) in `reset` seconds. Waiting for the whole reset whenever
+            # remaining hits 0 would halve the throughput of a client running at the limit.
+            if limit is not None and limit > remaining:
+                rate, capacity = (limit - remaining) / reset, limit
+            else:
+                rate, capacity = 0.0, max(remaining, 0.0)
+            self._server[name] = _ServerCap(
+                level=remaining, at=now, rate=rate, capacity=capacity, until=now + reset
+            )
 
     def __repr__(self) -> str:
         return (

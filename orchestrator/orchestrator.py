@@ -63,6 +63,7 @@ class OrchestratorConfig:
     concurrency: int = 16
     rpm: float | None = None
     tpm: float | None = None
+    rate_margin_s: float = 0.5
     budget: BudgetLimits = field(default_factory=BudgetLimits)
     prices: PriceTable = DEFAULT_PRICES
     timeouts: Timeouts = field(default_factory=Timeouts)
@@ -188,7 +189,11 @@ class Orchestrator:
             )
         self.slots = ConcurrencyLimiter(cfg.concurrency)
         self.rate = self._given_rate or LocalRateLimiter(
-            cfg.rpm, cfg.tpm, clock=self.clock, adapt_to_headers=cfg.adapt_to_headers
+            cfg.rpm,
+            cfg.tpm,
+            clock=self.clock,
+            margin=cfg.rate_margin_s,
+            adapt_to_headers=cfg.adapt_to_headers,
         )
         if self._given_cache is not None:
             self.cache = self._given_cache

@@ -23,6 +23,7 @@ __all__ = [
     "DiscriminatorAnswer",
     "LocalizerAnswer",
     "localizer_schema",
+    "role_schema",
 ]
 
 T = TypeVar("T")
@@ -184,3 +185,24 @@ def localizer_schema(num_tiles: int | None = None) -> AnswerSchema[LocalizerAnsw
 
 
 LOCALIZER_SCHEMA: AnswerSchema[LocalizerAnswer] = localizer_schema()
+
+
+def role_schema(role: str, json_schema: Mapping[str, Any] | None = None) -> AnswerSchema[Any]:
+    """The AnswerSchema of a role (discriminator, localizer, checker), optionally around a JSON
+    schema the caller built (e.g. a prompt package's); a localizer schema's
+    `properties.frame.maximum` becomes the validator's tile range."""
+    name = str(getattr(role, "value", role))
+    if name == "localizer":
+        maximum = None
+        if json_schema is not None:
+            maximum = json_schema.get("properties", {}).get("frame", {}).get("maximum")
+        base = localizer_schema(maximum)
+    elif name == "discriminator":
+        base = DISCRIMINATOR_SCHEMA
+    elif name == "checker":
+        base = CHECKER_SCHEMA
+    else:
+        raise ValueError(f"role_schema: role {name!r} is not discriminator, localizer or checker")
+    if json_schema is None:
+        return base
+    return AnswerSchema(name=base.name, json_schema=dict(json_schema), parse=base.parse)

@@ -170,7 +170,10 @@ async def test_priorities_end_to_end(server: FaultServer) -> None:
     cfg = config(server, rpm=20, concurrency=16)
     async with Orchestrator(cfg) as orch:
         flood = [asyncio.create_task(orch.submit(request(i))) for i in range(120)]
-        await asyncio.sleep(0.2)
+        # A few loop turns (not real time: the FakeClock jumps whenever all tasks wait on it) put
+        # the flood in the queues, the first window's 20 on the wire, the 21st waiting on the rate.
+        for _ in range(5):
+            await asyncio.sleep(0)
         checker = asyncio.create_task(orch.submit(request(999, role=Role.CHECKER)))
         await asyncio.gather(checker, *flood)
     order = [m["messages"][1]["content"][0]["text"].endswith("clip 999") for m in server.received]

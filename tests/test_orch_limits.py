@@ -98,10 +98,25 @@ async def test_buckets_adapt_to_ratelimit_headers() -> None:
     )
     assert limiter.requests.limit == 50  # the endpoint is stricter than the configuration
     assert limiter.tokens.limit == 30000  # unconfigured: adopted from the endpoint
+    # Remaining 0, refilling 50 in 2.5 s: one request frees every 0.05 s.
     await limiter.acquire(10)
-    assert clock.now() == pytest.approx(2.5, abs=1e-3)  # remaining 0 until the reset
+    assert clock.now() == pytest.approx(0.05, abs=1e-3)
+    await limiter.acquire(10)
+    assert clock.now() == pytest.approx(0.10, abs=1e-3)
     limiter.observe_headers({"x-ratelimit-limit-requests": "5000"})
     assert limiter.requests.limit == 1000  # never looser than configured
+
+
+async def test_remaining_without_limit_waits_for_the_reset() -> None:
+    clock = FakeClock()
+    limiter = LocalRateLimiter(clock=clock)
+    limiter.observe_headers(
+        {"x-ratelimit-remaining-requests": "1", "x-ratelimit-reset-requests": "3s"}
+    )
+    await limiter.acquire(1)
+    assert clock.now() == 0.0
+    await limiter.acquire(1)
+    assert clock.now() == pytest.approx(3.0, abs=1e-3)
 
 
 async def test_pause_until_holds_every_sender() -> None:
@@ -110,6 +125,14 @@ async def test_pause_until_holds_every_sender() -> None:
     limiter.pause_until(12.0)
     await asyncio.gather(limiter.acquire(1), limiter.acquire(1))
     assert clock.now() == pytest.approx(12.0, abs=1e-3)
+
+
+async def test_margin_keeps_debits_longer_than_the_window() -> None:
+    clock = FakeClock()
+    limiter = LocalRateLimiter(rpm=2, clock=clock, margin=0.5)
+    for _ in range(3):
+        await limiter.acquire(1)
+    assert clock.now() == pytest.approx(60.5, abs=1e-3)
 
 
 def test_sliding_window_expiry_boundary() -> None:

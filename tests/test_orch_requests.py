@@ -19,6 +19,7 @@ from egoloc_jax.orchestrator import (
     image_size,
     image_tokens,
     localizer_schema,
+    role_schema,
 )
 from egoloc_jax.orchestrator.testserver import tiny_png
 from hypothesis import given, settings
@@ -165,3 +166,23 @@ def test_schemas_validate_and_name_the_field() -> None:
         "frame",
     }
     assert strict["properties"]["frame"]["maximum"] == 4
+
+
+def test_role_schema_wraps_a_given_json_schema() -> None:
+    given = {
+        "type": "object",
+        "properties": {
+            "reasoning": {"type": "string"},
+            "frame": {"type": "integer", "minimum": 1, "maximum": 9},
+        },
+        "required": ["reasoning", "frame"],
+        "additionalProperties": False,
+    }
+    schema = role_schema("localizer", given)
+    assert schema.json_schema == given and schema.name == "localizer"
+    assert schema.validate('{"reasoning": "", "frame": 9}').frame == 9
+    with pytest.raises(AnswerInvalid):
+        schema.validate('{"reasoning": "", "frame": 10}')
+    assert role_schema(Role.CHECKER) is CHECKER_SCHEMA
+    with pytest.raises(ValueError, match="role"):
+        role_schema("narrator")
