@@ -98,13 +98,14 @@ def test_indices_and_passed_pool(tmp_path: Path) -> None:
         reader = open_clip(tmp_path / "c", pool=pool)
         np.testing.assert_array_equal(reader.rgb_frames([4, 0, 4]), clip.rgb[[4, 0, 4]])
         depth = reader.depth_stack([2, 1])
+        buf = np.zeros((2, H, W), np.float32)
+        assert reader.depth_stack([2, 1], out=buf) is buf
+        rgb_buf = np.zeros((T, H, W, 3), np.uint8)
+        np.testing.assert_array_equal(reader.rgb_frames(out=rgb_buf), clip.rgb)
     assert depth.shape == (2, H, W)
     np.testing.assert_allclose(depth, clip.depth[[2, 1]], atol=0.0005 + 1e-6)
-    buf = np.zeros((2, H, W), np.float32)
-    assert reader.depth_stack([2, 1], out=buf) is buf
     np.testing.assert_array_equal(buf, depth)
-    rgb_buf = np.zeros((T, H, W, 3), np.uint8)
-    np.testing.assert_array_equal(reader.rgb_frames(out=rgb_buf), clip.rgb)
+    reader = open_clip(tmp_path / "c")  # the shared pool from here on
     with pytest.raises(ValueError, match="out must be"):
         reader.depth_stack([1], out=buf)
     with pytest.raises(IndexError):
