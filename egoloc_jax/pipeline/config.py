@@ -5,11 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-__all__ = ["DiscriminatorView", "Feedback", "MethodConfig", "Sampling"]
+__all__ = ["Feedback", "MethodConfig", "Sampling"]
 
 Feedback = Literal["none", "check", "check+icl"]
-DiscriminatorView = Literal["boundary", "anchor", "grid"]
-Sampling = Literal["3d", "2d", "random"]
+Sampling = Literal["3d", "2d"]
 
 
 @dataclass(frozen=True)
@@ -22,10 +21,8 @@ class MethodConfig:
     feedback: "none" (first round only), "check" (a checker rejection triggers a second localizer
         round without a negative example), or "check+icl" (the paper: the second round carries the
         rejected frame as a negative in-context example).
-    discriminator_view: what the discriminator sees (paper ablation): the two boundary-frame hand
-        crops (the method), the anchor frame alone, or the whole grid.
-    sampling: "3d" (the method), "2d" (SASS-2D, image-plane dynamics) or "random" (anchors drawn
-        uniformly over the clip, no hand dynamics).
+    sampling: "3d" (the method; a clip without depth falls back to 2D and says so) or "2d"
+        (SASS-2D: image-plane dynamics even when depth exists).
     merge_within_s: transitions of one kind closer than this are one (see pipeline.events).
     """
 
@@ -33,7 +30,6 @@ class MethodConfig:
     n_ac: int = 5
     epsilon_px: int = 10
     feedback: Feedback = "check+icl"
-    discriminator_view: DiscriminatorView = "boundary"
     sampling: Sampling = "3d"
     merge_within_s: float = 0.3
 
@@ -46,9 +42,7 @@ class MethodConfig:
             raise ValueError(f"epsilon_px must be >= 0, got {self.epsilon_px}")
         if self.feedback not in ("none", "check", "check+icl"):
             raise ValueError(f"unknown feedback {self.feedback!r}")
-        if self.discriminator_view not in ("boundary", "anchor", "grid"):
-            raise ValueError(f"unknown discriminator_view {self.discriminator_view!r}")
-        if self.sampling not in ("3d", "2d", "random"):
+        if self.sampling not in ("3d", "2d"):
             raise ValueError(f"unknown sampling {self.sampling!r}")
 
     @property

@@ -1,0 +1,243 @@
+"""The three VLM roles of one clip and trial, over the orchestrator.
+
+Each role builds its visual prompt (egoloc_jax.visual), renders its versioned text prompt
+(egoloc_jax.prompts), sends one typed request through the orchestrator, and records the exchange.
+Images are built in a worker thread (OpenCV releases the GIL), so thousands of clips can wait on
+the VLM in one event loop without stalling it.
+
+Decoding seeds differ per trial and per localizer round, so that a trial, or a second round
+asked without a negative example, is a new request (a new cache key) rather than a cached repeat.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+from collections import OrderedDict
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from egoloc_jax.io.types import HandFrame
+from egoloc_jax.orchestrator import DecodingParams, ImagePart, Orchestrator, Role, VLMRequest
+from egoloc_jax.orchestrator.schemas import localizer_schema
+from egoloc_jax.pipeline.config import MethodConfig
+from egoloc_jax.pipeline.localize import Exchange
+from egoloc_jax.prompts import Prompt, load_prompt
+from egoloc_jax.visual import (
+    VisualPrompt,
+    checker_images,
+    discriminator_images,
+    localizer_images,
+    save_prompt_images,
+    second_round_images,
+)
+from egoloc_jax.visual.window import Window
+
+__all__ = ["FrameCache", "OrchestratedRoles", "RolePrompts"]
+
+
+class FrameCache(Sequence[np.ndarray]):
+    """A clip's RGB frames, decoded on first use and kept in a small LRU.
+
+    A grid and its neighbours reuse the same few frames, so a clip in flight holds only those.
+    """
+
+    def __init__(self, read: Callable[[int], np.ndarray], num_frames: int, capacity: int = 48):
+        self._read = read
+        self._len = num_frames
+        self._capacity = capacity
+        self._frames: OrderedDict[int, np.ndarray] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def __len__(self) -> int:
+        return self._len
+
+    def __getitem__(self, t: int) -> np.ndarray:  # type: ignore[override]
+        with self._lock:
+            if t in self._frames:
+                self._frames.move_to_end(t)
+                return self._frames[t]
+        frame = self._read(t)
+        with self._lock:
+            self._frames[t] = frame
+            while len(self._frames) > self._capacity:
+                self._frames.popitem(last=False)
+        return frame
+
+
+@dataclass(frozen=True)
+class RolePrompts:
+    """The prompt file of each role, by version (default: the newest shipped)."""
+
+    discriminator: Prompt
+    localizer: Prompt
+    second_round: Prompt
+    checker: Prompt
+
+    @classmethod
+    def load(cls, version: str | None = None) -> RolePrompts:
+        return cls(
+            discriminator=load_prompt("discriminator", version),
+            localizer=load_prompt("localizer", version),
+            second_round=load_prompt("localizer_second_round", version),
+            checker=load_prompt("checker", version),
+        )
+
+
+def _parts(visual: VisualPrompt) -> tuple[ImagePart, ...]:
+    return tuple(
+        ImagePart(image.data, mime=image.mime, detail=image.detail, sha256=image.sha256)
+        for image in visual.images
+    )
+
+
+class OrchestratedRoles:
+    """RoleCaller for one clip and one trial (see egoloc_jax.pipeline.localize)."""
+
+    def __init__(
+        self,
+        orchestrator: Orchestrator,
+        frames: Sequence[np.ndarray],
+        hands: Sequence[HandFrame] | None,
+        *,
+        clip_id: str,
+        trial: int,
+        config: MethodConfig,
+        prompts: RolePrompts,
+        save_dir: Path | None = None,
+    ) -> None:
+        self._orch = orchestrator
+        self._frames = frames
+        self._hands = hands
+        self._clip_id = clip_id
+        self._trial = trial
+        self._config = config
+        self._prompts = prompts
+        self._save_dir = save_dir
+        self._grids: dict[tuple[int, ...], VisualPrompt] = {}
+
+    def _decoding(self, round_index: int = 1) -> DecodingParams:
+        return DecodingParams(seed=self._trial * 16 + round_index)
+
+    async def _ask(
+        self,
+        role: Role,
+        prompt: Prompt,
+        visual: VisualPrompt,
+        fields: dict[str, Any],
+        *,
+        minimum: int,
+        round_index: int = 1,
+        schema: Any = None,
+    ) -> tuple[Any, Exchange]:
+        system, user = prompt.render(**fields)
+        request = VLMRequest(
+            role=role,
+            images=_parts(visual),
+            system_text=system,
+            user_texts=(user,),
+            prompt_id=prompt.id,
+            prompt_version=prompt.cache_version,
+            schema=schema,
+            decoding=self._decoding(round_index),
+            trial=self._trial,
+            clip_id=self._clip_id,
+            metadata={"minimum": minimum, "anchor": visual.anchor, "frames": list(visual.frames)},
+        )
+        if self._save_dir is not None:
+            name = f"m{minimum:02d}_a{visual.anchor:05d}_{role.value}_r{round_index}"
+            await asyncio.to_thread(
+                save_prompt_images,
+                self._save_dir,
+                visual,
+                name=name,
+                prompt_id=prompt.id,
+                system=system,
+                user=user,
+            )
+        result = await self._orch.submit(request)
+        exchange = Exchange(
+            role=role.value if round_index == 1 else f"{role.value}_round{round_index}",
+            minimum=minimum,
+            anchor=int(visual.anchor if visual.anchor is not None else -1),
+            frames=tuple(int(f) for f in visual.frames),
+            answer=result.answer_dict(),
+            cache_key=result.cache_key,
+            cached=result.cached or result.shared,
+            usage=dict(result.usage),
+        )
+        return result.answer, exchange
+
+    async def discriminate(
+        self, *, minimum: int, anchor: int, window: Window
+    ) -> tuple[str, Exchange]:
+        visual = await asyncio.to_thread(
+            discriminator_images,
+            self._frames,
+            window,
+            self._hands,
+            eps_px=self._config.epsilon_px,
+        )
+        answer, exchange = await self._ask(
+            Role.DISCRIMINATOR, self._prompts.discriminator, visual, {}, minimum=minimum
+        )
+        return str(answer.answer), exchange
+
+    async def _grid(self, window: Window) -> VisualPrompt:
+        grid = self._grids.get(window.frames)
+        if grid is None:
+            grid = await asyncio.to_thread(localizer_images, self._frames, window)
+            self._grids[window.frames] = grid
+        return grid
+
+    async def localize(
+        self,
+        *,
+        minimum: int,
+        anchor: int,
+        window: Window,
+        transition: str,
+        round_index: int,
+        rejected_tile: int | None,
+    ) -> tuple[int, Exchange]:
+        grid = await self._grid(window)
+        fields: dict[str, Any] = {
+            "transition": transition,
+            "rows": window.rows,
+            "cols": window.cols,
+            "n_tiles": window.n_tiles,
+        }
+        prompt, visual = self._prompts.localizer, grid
+        if rejected_tile is not None:
+            prompt = self._prompts.second_round
+            fields["rejected_tile"] = rejected_tile
+            visual = await asyncio.to_thread(
+                second_round_images, self._frames, window, rejected_tile, grid=grid
+            )
+        answer, exchange = await self._ask(
+            Role.LOCALIZER,
+            prompt,
+            visual,
+            fields,
+            minimum=minimum,
+            round_index=round_index,
+            schema=localizer_schema(window.n_tiles),
+        )
+        return int(answer.frame), exchange
+
+    async def check(
+        self, *, minimum: int, anchor: int, frame: int, transition: str
+    ) -> tuple[bool, Exchange]:
+        visual = await asyncio.to_thread(checker_images, self._frames, frame, anchor=anchor)
+        answer, exchange = await self._ask(
+            Role.CHECKER,
+            self._prompts.checker,
+            visual,
+            {"transition": transition},
+            minimum=minimum,
+        )
+        return answer.answer == "yes", exchange
