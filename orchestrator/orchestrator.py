@@ -432,7 +432,12 @@ class Orchestrator:
                 if err.billed:
                     # Outcome unknown (timeout, dropped, broken body): the provider may bill it.
                     self._charge(stats, usage, reservation, estimate.prompt, 0)
-                if err.status == 429 and err.retry_after:
+                if (
+                    err.status == 429
+                    and err.retry_after
+                    and _window_exhausted(err.headers, estimate)
+                ):
+                    # Everyone waits, not only this request: that is what stops a 429 storm.
                     assert self.rate is not None
                     self.rate.pause_until(self.clock.now() + err.retry_after)
                 if not err.retryable:
@@ -518,6 +523,24 @@ class Orchestrator:
             f"Orchestrator(provider={self.config.provider!r}, model={self.config.model!r}, "
             f"open={self._open}, in_flight={len(self._flights)})"
         )
+
+
+def _window_exhausted(headers: Mapping[str, str], estimate: TokenEstimate) -> bool:
+    """Whether a 429 means the shared window is spent (pause every sender) rather than a
+    transient refusal of this one request. Without x-ratelimit-remaining headers we cannot tell,
+    and assume the window."""
+    remaining_requests = headers.get("x-ratelimit-remaining-requests")
+    remaining_tokens = headers.get("x-ratelimit-remaining-tokens")
+    if remaining_requests is None and remaining_tokens is None:
+        return True
+    try:
+        if remaining_requests is not None and float(remaining_requests) < 1:
+            return True
+        if remaining_tokens is not None and float(remaining_tokens) < estimate.total:
+            return True
+    except ValueError:
+        return True
+    return False
 
 
 def _answer_json(answer: Any) -> dict[str, Any]:
