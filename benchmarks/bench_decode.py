@@ -80,17 +80,24 @@ def write_corpus(root: Path, frames: int) -> list[Path]:
     return paths
 
 
-def median_fps(fn: Callable[[], object], frames: int, repeats: int) -> float:
+def median_fps(fn: Callable[[], object], frames: int, repeats: int) -> tuple[float, float]:
+    """(median, best) frames per second over `repeats` timed runs after one warm-up.
+
+    The best run is printed beside the median because on a shared, loaded machine the median
+    mostly measures the other tenants.
+    """
     fn()  # warm-up: page cache, pool threads, allocator
     times = []
     for _ in range(repeats):
         start = time.perf_counter()
         fn()
         times.append(time.perf_counter() - start)
-    return frames / statistics.median(times)
+    return frames / statistics.median(times), frames / min(times)
 
 
-def bench_clip(png: ClipReader, packed: ClipReader | None, frames: int, repeats: int) -> dict:
+def bench_clip(
+    png: ClipReader, packed: ClipReader | None, frames: int, repeats: int
+) -> dict[str, tuple[float, float]]:
     n = min(frames, png.num_frames)
     idx = list(range(n))
     unit = np.float32(png.meta.depth_unit_m)
@@ -151,8 +158,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"no readable clips with depth in {corpus}", file=sys.stderr)
             return 1
         readers = readers[: args.clips]
+        load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
         print(
-            f"{os.cpu_count()} CPUs, decode pool of {decode_pool()._max_workers} threads, "
+            f"{os.cpu_count()} CPUs (load average {load:.1f}), decode pool of {decode_pool()._max_workers} threads, "
             f"{args.frames} frames per clip, median of {args.repeats}"
         )
         for reader in readers:
@@ -169,8 +177,10 @@ def main(argv: list[str] | None = None) -> int:
             res = bench_clip(png, packed, args.frames, args.repeats)
             m = png.meta
             print(f"\n{reader.name}: {m.width}x{m.height}, {min(args.frames, m.num_frames)} frames")
-            for label, fps in res.items():
-                print(f"  {label:26s} {fps:10.0f} frames/s  {1000 / fps:8.3f} ms/frame")
+            print(f"  {'':26s} {'median':>10s} {'best':>10s}  (frames/s)  median ms/frame")
+            for label, (fps, best_fps) in res.items():
+                print(f"  {label:26s} {fps:10.0f} {best_fps:10.0f}  {1000 / fps:20.3f}")
+            res = {k: v[0] for k, v in res.items()}  # ratios of medians
             base = res["PNG, one thread"]
             print(f"  ratio PNG pool / PNG one thread:       {res['PNG, thread pool'] / base:6.2f}")
             if packed is not None:
