@@ -326,6 +326,11 @@ class LocalRateLimiter:
     def pause_until(self, when: float) -> None:
         self._paused_until = max(self._paused_until, when)
 
+    @property
+    def paused_until(self) -> float:
+        """The clock time until which every sender waits (-inf when never paused)."""
+        return self._paused_until
+
     def observe_headers(self, headers: Mapping[str, str]) -> None:
         if not self.adapt:
             return

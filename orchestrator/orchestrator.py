@@ -329,6 +329,12 @@ class Orchestrator:
         leader = flight is None
         if flight is None:
             estimate = request.estimate_tokens()
+            if self.config.tpm is not None and estimate.total > self.config.tpm:
+                raise RequestFailed(
+                    f"{request.role.value} request: estimated {estimate.total} tokens exceed "
+                    f"config.tpm={self.config.tpm:g}, so it could never be sent",
+                    attempts=0,
+                )
             usd = self.config.prices.cost(self.config.model, estimate.prompt, estimate.completion)
             reservation = self.budget.reserve(1, estimate.total, usd)
             task = asyncio.get_running_loop().create_task(
