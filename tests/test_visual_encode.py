@@ -106,3 +106,23 @@ def test_encode_rejects_bad_arrays():
         encode_jpeg(np.zeros((10, 10, 3), np.uint8), quality=0)
     with pytest.raises(ValueError, match="image"):
         decode_jpeg(b"not an image")
+
+
+@pytest.mark.parametrize("size", [(381, 286), (254, 190), (1024, 768), (100, 75)])
+def test_shrinking_matches_area_averaging(size):
+    import cv2
+
+    from egoloc_jax.visual._image import resize_to
+
+    rng = np.random.default_rng(3)
+    # Detail down to a few output pixels, like a photo at the scale it is shown.
+    base = rng.integers(0, 256, (size[1] // 3, size[0] // 3, 3), dtype=np.uint8)
+    frame = cv2.resize(base, (1440, 1080), interpolation=cv2.INTER_CUBIC)
+    ours = resize_to(frame, *size).astype(int)
+    reference = cv2.resize(frame, size, interpolation=cv2.INTER_AREA).astype(int)
+    nearest = cv2.resize(frame, size, interpolation=cv2.INTER_NEAREST).astype(int)
+    assert ours.shape == reference.shape
+    # Within 2 grey levels of area averaging on average (content std is about 60), and far from
+    # the aliasing of point sampling.
+    assert np.abs(ours - reference).mean() < 2.0
+    assert np.abs(ours - reference).mean() < 0.5 * np.abs(nearest - reference).mean()

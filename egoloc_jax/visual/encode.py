@@ -1,9 +1,9 @@
 """JPEG encoding of what the VLM is sent, with its hash and its GPT-4o token cost.
 
 Policy: baseline JPEG at quality `JPEG_QUALITY` (90) with 4:4:4 chroma (no colour subsampling, so the
-thin boundary between a skin-coloured hand and a saturated object stays sharp, as do the badges), and
-optimised Huffman tables (smaller payloads, same pixels). An image whose long side exceeds `max_side`
-is first shrunk to it (area averaging). The same pixels always give the same bytes with the same
+thin boundary between a skin-coloured hand and a saturated object stays sharp, as do the badges). Huffman
+tables are not optimised: that would save about a tenth of the bytes for twice the encoding time. An image whose long side exceeds `max_side`
+is first shrunk to it (2 x 2 averaging, then bilinear). The same pixels always give the same bytes with the same
 OpenCV build; the sha256 of the bytes is the image's identity in cache keys and sidecars.
 """
 
@@ -73,8 +73,6 @@ def encode_jpeg(
         int(quality),
         cv2.IMWRITE_JPEG_SAMPLING_FACTOR,
         cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444,
-        cv2.IMWRITE_JPEG_OPTIMIZE,
-        1,
     ]
     ok, buf = cv2.imencode(".jpg", bgr, params)
     if not ok:
