@@ -221,3 +221,18 @@ def test_a_clip_folder_is_a_corpus_of_one(tmp_path: Path) -> None:
     assert entries[0].reader is not None and entries[0].reader.rel == "solo"
     with pytest.raises(ClipFormatError):
         list(iter_corpus(tmp_path / "missing"))
+
+
+def test_frame_cache_keeps_to_its_budget() -> None:
+    from egoloc_jax.io.video import FrameCache
+
+    frame = np.zeros((10, 10, 3), np.uint8)  # 300 bytes
+    cache = FrameCache(1000)
+    for t in range(5):
+        cache.put(("v", t), frame.copy())
+    assert cache.nbytes <= 1000
+    assert cache.get(("v", 0)) is None and cache.get(("v", 4)) is not None  # oldest dropped
+    hit = cache.get(("v", 4))
+    assert hit is not None and not hit.flags.writeable
+    cache.drop("v")
+    assert cache.nbytes == 0

@@ -30,6 +30,7 @@ from egoloc_jax.io.types import (
     is_finite_number,
 )
 from egoloc_jax.io.video import (
+    FrameCache,
     VideoFrames,
     decode_depth_bytes,
     decode_rgb_bytes,
@@ -491,7 +492,7 @@ def validate_clip(
     elif mp4.is_file():
 
         def check_mp4() -> None:
-            video = VideoFrames(mp4, f"{rel}/rgb.mp4", size=size, cache_bytes=0)
+            video = VideoFrames(mp4, f"{rel}/rgb.mp4", size=size, cache=FrameCache(0))
             try:
                 count = video.count_frames()
             finally:

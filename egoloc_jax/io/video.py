@@ -19,6 +19,8 @@ import numpy as np
 from egoloc_jax.io.types import ClipFormatError
 
 __all__ = [
+    "SHARED_FRAME_CACHE",
+    "FrameCache",
     "VideoFrames",
     "decode_depth_bytes",
     "decode_pool",
@@ -145,13 +147,62 @@ def decode_depth_bytes(data: bytes, file: str, *, size: tuple[int, int]) -> np.n
     return raw
 
 
+class FrameCache:
+    """A thread-safe LRU of decoded frames under one byte budget, shared by many videos.
+
+    One budget for the process, not one per video: a corpus run keeps thousands of clips in
+    flight, and a per-video cache would multiply its memory by that number.
+    """
+
+    def __init__(self, max_bytes: int) -> None:
+        self.max_bytes = max_bytes
+        self._frames: OrderedDict[tuple[str, int], np.ndarray] = OrderedDict()
+        self._bytes = 0
+        self._lock = threading.Lock()
+
+    def get(self, key: tuple[str, int]) -> np.ndarray | None:
+        with self._lock:
+            frame = self._frames.get(key)
+            if frame is not None:
+                self._frames.move_to_end(key)
+            return frame
+
+    def put(self, key: tuple[str, int], frame: np.ndarray) -> None:
+        if frame.nbytes > self.max_bytes:
+            return
+        frame.flags.writeable = False  # shared: a caller must copy before writing
+        with self._lock:
+            old = self._frames.pop(key, None)
+            if old is not None:
+                self._bytes -= old.nbytes
+            self._frames[key] = frame
+            self._bytes += frame.nbytes
+            while self._bytes > self.max_bytes:
+                _, dropped = self._frames.popitem(last=False)
+                self._bytes -= dropped.nbytes
+
+    def drop(self, prefix: str) -> None:
+        """Forget every frame of the video named `prefix`."""
+        with self._lock:
+            for key in [k for k in self._frames if k[0] == prefix]:
+                self._bytes -= self._frames.pop(key).nbytes
+
+    @property
+    def nbytes(self) -> int:
+        return self._bytes
+
+
+# 512 MiB holds about 110 frames of 1440x1080, or 580 of 640x480.
+SHARED_FRAME_CACHE = FrameCache(512 * 2**20)
+
+
 class VideoFrames:
     """Frames of one `rgb.mp4`, decoded with OpenCV, with a bounded cache.
 
     Seeking an mp4 means decoding forward from a key frame, so reads that move forward by a few
-    frames decode on; only long jumps seek. Every decoded frame goes into an LRU cache of at most
-    `cache_bytes`, so that the crops and grids of nearby anchors do not decode the same frames
-    again. One lock serialises the capture, which is not thread-safe.
+    frames decode on; only long jumps seek. Every decoded frame goes into `cache` (default: the
+    process-wide SHARED_FRAME_CACHE), so that the crops and grids of nearby anchors do not decode
+    the same frames again. One lock serialises the capture, which is not thread-safe.
     """
 
     # Forward jumps shorter than this decode on rather than seek.
@@ -163,14 +214,15 @@ class VideoFrames:
         file: str,
         *,
         size: tuple[int, int],
-        cache_bytes: int = 256 * 2**20,
+        cache: FrameCache | None = None,
     ) -> None:
         self.path = Path(path)
         self.file = file
         self.size = size
-        self.cache_bytes = cache_bytes
-        self._cache: OrderedDict[int, np.ndarray] = OrderedDict()
-        self._cached_bytes = 0
+        self._cache = SHARED_FRAME_CACHE if cache is None else cache
+        # The key holds the file's identity too: a rewritten video must not hit old frames.
+        st = self.path.stat() if self.path.exists() else None
+        self._key = f"{self.path.resolve()}:{st.st_mtime_ns if st else 0}:{st.st_size if st else 0}"
         self._lock = threading.Lock()
         self._cap = None
         self._next = 0  # index of the frame the next cap.read() returns
@@ -188,15 +240,6 @@ class VideoFrames:
             self._next = 0
         return self._cap
 
-    def _remember(self, t: int, frame: np.ndarray) -> None:
-        if frame.nbytes > self.cache_bytes:
-            return
-        self._cache[t] = frame
-        self._cached_bytes += frame.nbytes
-        while self._cached_bytes > self.cache_bytes:
-            _, old = self._cache.popitem(last=False)
-            self._cached_bytes -= old.nbytes
-
     def _decode_next(self) -> np.ndarray | None:
         import cv2
 
@@ -213,7 +256,7 @@ class VideoFrames:
                 f"{self.size[1]}x{self.size[0]}",
             )
         rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-        self._remember(t, rgb)
+        self._cache.put((self._key, t), rgb)
         return rgb
 
     def _seek(self, t: int) -> None:
@@ -229,11 +272,10 @@ class VideoFrames:
             self._open()
 
     def read(self, t: int) -> np.ndarray:
-        """Frame `t` as uint8 [H, W, 3] RGB. Do not modify it: it may be shared with the cache."""
+        """Frame `t` as uint8 [H, W, 3] RGB, read-only: it is shared with the cache."""
         with self._lock:
-            hit = self._cache.get(t)
+            hit = self._cache.get((self._key, t))
             if hit is not None:
-                self._cache.move_to_end(t)
                 return hit
             if t < self._next or t - self._next > self.SEEK_THRESHOLD:
                 self._seek(t)
@@ -268,5 +310,4 @@ class VideoFrames:
             if self._cap is not None:
                 self._cap.release()
                 self._cap = None
-            self._cache.clear()
-            self._cached_bytes = 0
+            self._cache.drop(self._key)
