@@ -30,4 +30,32 @@ OBJECT_COLOURS: tuple[RGB, ...] = (
     (204, 48, 148),  # magenta
 )
 
-__all__ = ["DESK", "FLOOR", "OBJECT_COLOURS", "RGB", "SHELF", "SKIN", "WALL"]
+
+# Added for the synthetic world's furniture; all neutral, so skin stays the only warm colour.
+DARK: RGB = (34, 34, 38)  # monitor, keyboard: dark enough that the depth sensor drops them
+CABINET: RGB = (150, 148, 144)
+CEILING: RGB = (186, 188, 192)
+
+OBJECT_COLOUR_NAMES: tuple[str, ...] = (
+    "red",
+    "blue",
+    "green",
+    "yellow",
+    "purple",
+    "cyan",
+    "magenta",
+)
+
+__all__ = [
+    "CABINET",
+    "CEILING",
+    "DARK",
+    "DESK",
+    "FLOOR",
+    "OBJECT_COLOURS",
+    "OBJECT_COLOUR_NAMES",
+    "RGB",
+    "SHELF",
+    "SKIN",
+    "WALL",
+]
