@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from egoloc_jax.visual._image import check_rgb, resize_to
+from egoloc_jax.visual._image import check_rgb, resize_to, solid
 from egoloc_jax.visual.boxes import PixelBox
 
 CROP_HEIGHT = 512
@@ -64,9 +64,8 @@ def compose_pair(
         wa, wb = widths(height)
         panel = max(wa, wb)
     sep = separator_width(height)
-    canvas = np.empty((height, 2 * panel + sep, 3), dtype=np.uint8)
-    canvas[:] = PAD_RGB
-    canvas[:, panel : panel + sep] = SEPARATOR_RGB
+    canvas = solid(height, 2 * panel + sep, PAD_RGB)
+    canvas[:, panel : panel + sep] = solid(height, sep, SEPARATOR_RGB)
     for x, w, offset in ((a, wa, 0), (b, wb, panel + sep)):
         x0 = offset + (panel - w) // 2
         canvas[:, x0 : x0 + w] = resize_to(x, w, height)

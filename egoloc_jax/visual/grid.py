@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from egoloc_jax.visual._image import check_rgb, resize_to
+from egoloc_jax.visual._image import check_rgb, resize_to, solid
 from egoloc_jax.visual.badge import draw_badge
 
 GRID_MAX_SIDE = 1536
@@ -100,8 +100,7 @@ def compose_grid(
                 f"frames[{i}]: size {t.shape[1]} x {t.shape[0]} differs from {fw} x {fh}"
             )
     g = grid_geometry(fw, fh, rows, cols, max_side=max_side)
-    canvas = np.empty((g.height, g.width, 3), dtype=np.uint8)
-    canvas[:] = GUTTER_RGB
+    canvas = solid(g.height, g.width, GUTTER_RGB)
     for k, tile in enumerate(tiles, start=1):
         x0, y0, x1, y1 = g.tile_rect(k)
         canvas[y0:y1, x0:x1] = resize_to(tile, g.tile_width, g.tile_height)
