@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
-import json
 import logging
 import random
 import time
@@ -424,8 +423,7 @@ class Orchestrator:
         policy = cfg.retry
         priority = request.effective_priority(cfg.priorities)
         schema = request.answer_schema
-        body = request.chat_body(self.profile, cfg.model)
-        payload = json.dumps(body).encode()
+        payload = request.encode_body(self.profile, cfg.model)
         usage = _zero_usage(0.0)
         attempts = 0
         retries = 0
@@ -490,8 +488,9 @@ class Orchestrator:
                 reasked = True
                 stats.reasks += 1
                 log.info("%s answer invalid (%s); asking once more", role, invalid)
-                body = _reask_body(body, response.text, invalid)
-                payload = json.dumps(body).encode()
+                payload = request.encode_body(
+                    self.profile, cfg.model, _reask_messages(response.text, invalid)
+                )
                 continue
 
             seconds = self.clock.now() - start
@@ -555,12 +554,9 @@ def _answer_json(answer: Any) -> dict[str, Any]:
     return dict(answer) if isinstance(answer, Mapping) else {"value": answer}
 
 
-def _reask_body(
-    body: dict[str, Any], bad_text: str | None, invalid: AnswerInvalid
-) -> dict[str, Any]:
-    """The same request with the invalid reply and a correction appended (one re-ask)."""
-    messages = [
-        *body["messages"],
+def _reask_messages(bad_text: str | None, invalid: AnswerInvalid) -> tuple[dict[str, Any], ...]:
+    """What a re-ask appends to the conversation: the invalid reply and a correction."""
+    return (
         {"role": "assistant", "content": bad_text or ""},
         {
             "role": "user",
@@ -569,5 +565,4 @@ def _reask_body(
                 "only a JSON object that matches the requested schema."
             ),
         },
-    ]
-    return {**body, "messages": messages}
+    )

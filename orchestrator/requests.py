@@ -10,9 +10,11 @@ from __future__ import annotations
 import base64
 import hashlib
 import json
+import secrets
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
+from functools import cached_property
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
@@ -55,6 +57,11 @@ DEFAULT_PRIORITIES: Mapping[Role, int] = MappingProxyType(
 
 _DETAILS = ("low", "high", "auto")
 
+# Stand-ins for the data URLs while the body is JSON-encoded; the base64 text is then spliced in
+# as bytes. Base64 never needs JSON escaping, and json.dumps scanning a few hundred kB of it per
+# request was most of the client's CPU time. The nonce keeps user text from ever matching.
+_PLACEHOLDER = "@egoloc-image-{}-" + secrets.token_hex(8) + "@"
+
 
 def default_schema(role: Role) -> AnswerSchema[Any]:
     return {
@@ -85,8 +92,13 @@ class ImagePart:
         if not self.mime:
             object.__setattr__(self, "mime", sniff_mime(bytes(self.data)))
 
+    @cached_property
+    def data_url_bytes(self) -> bytes:
+        """The base64 data URL, encoded once per part (a grid resent in round two reuses it)."""
+        return b"data:" + self.mime.encode("ascii") + b";base64," + base64.b64encode(self.data)
+
     def data_url(self) -> str:
-        return f"data:{self.mime};base64,{base64.b64encode(self.data).decode('ascii')}"
+        return self.data_url_bytes.decode("ascii")
 
     def size(self) -> tuple[int, int]:
         return image_size(bytes(self.data), field=f"ImagePart(sha256={self.sha256[:12]}).data")
@@ -187,10 +199,14 @@ class VLMRequest:
         blob = json.dumps(material, sort_keys=True, separators=(",", ":")).encode()
         return hashlib.sha256(blob).hexdigest()
 
-    def messages(self, *, include_detail: bool = True) -> list[dict[str, Any]]:
+    def messages(
+        self, *, include_detail: bool = True, _placeholders: bool = False
+    ) -> list[dict[str, Any]]:
         content: list[dict[str, Any]] = [{"type": "text", "text": t} for t in self.user_texts]
-        for img in self.images:
-            url: dict[str, Any] = {"url": img.data_url()}
+        for i, img in enumerate(self.images):
+            url: dict[str, Any] = {
+                "url": _PLACEHOLDER.format(i) if _placeholders else img.data_url()
+            }
             if include_detail:
                 url["detail"] = img.detail
             content.append({"type": "image_url", "image_url": url})
@@ -212,6 +228,32 @@ class VLMRequest:
             decoding=self.decoding,
             schema=self.answer_schema,
         )
+
+    def encode_body(
+        self,
+        profile: ProviderProfile,
+        model: str,
+        extra_messages: tuple[Mapping[str, Any], ...] = (),
+    ) -> bytes:
+        """`chat_body` (plus `extra_messages`) as JSON bytes, built without JSON-scanning the
+        base64 images: `json.loads(encode_body(p, m)) == chat_body(p, m)`."""
+        body = profile.build_body(
+            self.messages(include_detail=profile.supports_detail, _placeholders=True),
+            model=model,
+            decoding=self.decoding,
+            schema=self.answer_schema,
+        )
+        body["messages"].extend(dict(m) for m in extra_messages)
+        raw = json.dumps(body, separators=(",", ":")).encode()
+        pieces: list[bytes] = []
+        pos = 0
+        for i, img in enumerate(self.images):
+            marker = _PLACEHOLDER.format(i).encode()
+            at = raw.index(marker, pos)
+            pieces += [raw[pos:at], img.data_url_bytes]
+            pos = at + len(marker)
+        pieces.append(raw[pos:])
+        return b"".join(pieces)  # one copy of the image text, not one per image
 
     def to_batch_line(self, model: str, profile: ProviderProfile | None = None) -> dict[str, Any]:
         """One line of the OpenAI batch input format; `custom_id` is the cache key."""

@@ -57,6 +57,22 @@ def test_openai_body_shape() -> None:
     assert "structured_outputs" not in body and "guided_json" not in body
 
 
+@pytest.mark.parametrize("provider", ["openai", "azure", "gemini-openai", "vllm", "ollama"])
+def test_encoded_body_equals_chat_body(provider: str) -> None:
+    req = VLMRequest(
+        role=Role.LOCALIZER,
+        images=(ImagePart(tiny_png(40, 30, 1)), ImagePart(tiny_png(8, 8, 2), detail="low")),
+        system_text='quotes " and \\ and unicode é',
+        user_texts=("Target transition: contact", "Rejected tile: 3"),
+        prompt_id="localizer",
+        prompt_version="1",
+    )
+    profile = get_profile(provider)
+    assert json.loads(req.encode_body(profile, "m")) == req.chat_body(profile, "m")
+    extra = ({"role": "assistant", "content": "x"},)
+    assert json.loads(req.encode_body(profile, "m", extra))["messages"][-1] == extra[0]
+
+
 def test_batch_line_uses_cache_key_and_openai_shape() -> None:
     req = request()
     line = req.to_batch_line("gpt-4o")
