@@ -21,7 +21,7 @@ import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from types import MappingProxyType, TracebackType
+from types import TracebackType
 from typing import Any, TextIO
 
 from .accounting import Accounting, RoleStats
@@ -464,7 +464,7 @@ class Orchestrator:
                     ) from None
                 retries += 1
                 stats.retries += 1
-                log.info(
+                log.debug(
                     "%s attempt %d failed (%s); retrying in %.2f s", role, attempts, err, delay
                 )
                 await self.clock.sleep(delay)
@@ -487,7 +487,7 @@ class Orchestrator:
                     raise
                 reasked = True
                 stats.reasks += 1
-                log.info("%s answer invalid (%s); asking once more", role, invalid)
+                log.debug("%s answer invalid (%s); asking once more", role, invalid)
                 payload = request.encode_body(
                     self.profile, cfg.model, _reask_messages(response.text, invalid)
                 )
@@ -514,7 +514,7 @@ class Orchestrator:
                 role=request.role,
                 answer=answer,
                 raw_text=raw,
-                usage=MappingProxyType(dict(usage)),
+                usage=dict(usage),
                 cache_key=key,
                 cached=False,
                 attempts=attempts,
