@@ -100,3 +100,34 @@ def test_decode_rejects_what_is_not_an_inline_image() -> None:
         decode_data_url("data:image/jpeg;base64," + base64.b64encode(b"not a jpeg").decode())
     with pytest.raises(ImageDecodeError, match="unsupported"):
         decode_data_url("data:text/plain;base64,aGVsbG8=")
+
+
+def _aliasing(masks: np.ndarray, in_contact: np.ndarray) -> np.ndarray:
+    """Frames whose 2D picture contradicts the 3D truth: hand and object adjacent in the image
+    (within 2 px, by the ground-truth masks) without contact, or contact with no adjacency."""
+    out = np.zeros(len(in_contact), bool)
+    for t, m in enumerate(masks):
+        hand, obj = m == 1, m >= 2
+        adjacent = False
+        if hand.any() and obj.any():
+            dist = cv2.distanceTransform((~obj).astype(np.uint8), cv2.DIST_L2, 3)
+            adjacent = bool(dist[hand].min() <= 2.0)
+        out[t] = adjacent != bool(in_contact[t])
+    return out
+
+
+def test_agrees_with_ground_truth_on_synthetic_frames() -> None:
+    synth = pytest.importorskip("egoloc_jax.synth")
+    if not hasattr(synth, "generate_clip"):
+        pytest.skip("the synthetic world does not expose generate_clip yet")
+    agree, frames = 0, 0
+    for index in (0, 1):
+        clip, gt = synth.generate_clip("desktil", index, 0)
+        alias = _aliasing(gt.masks, gt.in_contact)
+        for t in np.nonzero(~alias)[0]:
+            state = judge_contact(decode_data_url(encode_data_url(clip.rgb[t])))
+            agree += state.in_contact == bool(gt.in_contact[t])
+            frames += 1
+        assert gt.in_contact[~alias].any() and not gt.in_contact[~alias].all()
+    assert frames >= 20
+    assert agree / frames >= 0.9
