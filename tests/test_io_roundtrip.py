@@ -236,3 +236,18 @@ def test_frame_cache_keeps_to_its_budget() -> None:
     assert hit is not None and not hit.flags.writeable
     cache.drop("v")
     assert cache.nbytes == 0
+
+
+def _decode_in_child(path: str) -> int:
+    return int(open_clip(path).depth_stack().shape[0])
+
+
+def test_decode_pool_works_in_a_forked_child(tmp_path: Path) -> None:
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    write_clip(make_clip(), tmp_path / "c")
+    open_clip(tmp_path / "c").depth_stack()  # the parent's pool exists before the fork
+    ctx = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(1, mp_context=ctx) as procs:
+        assert procs.submit(_decode_in_child, str(tmp_path / "c")).result(timeout=60) == T

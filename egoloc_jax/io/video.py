@@ -32,6 +32,7 @@ __all__ = [
 _POOL_PREFIX = "egoloc-decode"
 _pool: ThreadPoolExecutor | None = None
 _pool_lock = threading.Lock()
+_pool_pid = os.getpid()
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 JPEG_SOI = b"\xff\xd8"
@@ -41,11 +42,23 @@ T = TypeVar("T")
 R = TypeVar("R")
 
 
+def _forget_pool_after_fork() -> None:
+    # A forked child (ProcessPoolExecutor on Linux) inherits the pool object but not its
+    # threads: tasks sent to it would never run. The child builds its own on first use.
+    global _pool, _pool_lock, _pool_pid
+    _pool, _pool_lock, _pool_pid = None, threading.Lock(), os.getpid()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pool_after_fork)
+
+
 def decode_pool() -> ThreadPoolExecutor:
     """The process-wide decode pool, created on first use with one worker per CPU."""
-    global _pool
+    global _pool, _pool_pid
     with _pool_lock:
-        if _pool is None:
+        if _pool is None or _pool_pid != os.getpid():
+            _pool_pid = os.getpid()
             _pool = ThreadPoolExecutor(
                 max_workers=max(2, os.cpu_count() or 2), thread_name_prefix=_POOL_PREFIX
             )
@@ -194,6 +207,15 @@ class FrameCache:
 
 # 512 MiB holds about 110 frames of 1440x1080, or 580 of 640x480.
 SHARED_FRAME_CACHE = FrameCache(512 * 2**20)
+
+
+def _reset_cache_after_fork() -> None:
+    # A lock held by another thread at fork time would stay held forever in the child.
+    SHARED_FRAME_CACHE.__init__(SHARED_FRAME_CACHE.max_bytes)
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_reset_cache_after_fork)
 
 
 class VideoFrames:
