@@ -9,6 +9,7 @@ from .budget import DEFAULT_PRICES, PRICES_AS_OF, Budget, BudgetLimits, Price, P
 from .cache import Cache, CacheRecord, MemoryCache, SQLiteCache, SQLiteStore
 from .client import ChatClient, ChatResponse, Secret, Timeouts
 from .clock import Clock, FakeClock, MonotonicClock
+from .config import OrchestratorConfig
 from .errors import (
     AnswerInvalid,
     AttemptError,
@@ -20,10 +21,11 @@ from .errors import (
     RequestFailed,
 )
 from .limits import ConcurrencyLimiter, LocalRateLimiter, RateLimiter, SlidingWindowBucket
-from .orchestrator import Orchestrator, OrchestratorConfig, VLMResult
+from .orchestrator import Orchestrator
 from .progress import ProgressDisplay
 from .providers import PROFILES, ProviderProfile, Usage, get_profile, parse_error_body
 from .requests import DEFAULT_PRIORITIES, DecodingParams, ImagePart, Role, VLMRequest
+from .result import VLMResult
 from .retry import RetryPolicy, parse_duration, parse_retry_after
 from .schemas import (
     CHECKER_SCHEMA,

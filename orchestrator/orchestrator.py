@@ -19,16 +19,16 @@ import logging
 import random
 import time
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
-from pathlib import Path
+from dataclasses import dataclass
 from types import TracebackType
 from typing import Any, TextIO
 
 from .accounting import Accounting, RoleStats
-from .budget import DEFAULT_PRICES, Budget, BudgetLimits, PriceTable, Reservation
+from .budget import Budget, Reservation
 from .cache import Cache, CacheRecord, MemoryCache, SQLiteCache
-from .client import ChatClient, ChatResponse, Timeouts
+from .client import ChatClient, ChatResponse
 from .clock import Clock, MonotonicClock
+from .config import OrchestratorConfig
 from .errors import (
     AnswerInvalid,
     AttemptError,
@@ -39,107 +39,13 @@ from .errors import (
 )
 from .limits import ConcurrencyLimiter, LocalRateLimiter, RateLimiter
 from .progress import ProgressDisplay
-from .providers import ProviderProfile, get_profile
-from .requests import DEFAULT_PRIORITIES, Role, VLMRequest
-from .retry import RetryPolicy
+from .requests import VLMRequest
+from .result import VLMResult, zero_usage
 from .tokens import TokenEstimate
 
 __all__ = ["Orchestrator", "OrchestratorConfig", "VLMResult"]
 
 log = logging.getLogger("egoloc_jax.orchestrator")
-
-
-@dataclass(frozen=True)
-class OrchestratorConfig:
-    """Everything a run needs; see docs/orchestrator.md for each option's meaning."""
-
-    base_url: str
-    model: str = "gpt-4o"
-    provider: str = "openai"
-    api_key_env: str | None = None  # None: the provider's default variable, if it has one
-    api_version: str | None = None  # Azure's api-version
-    server_version: str | None = None  # vLLM's version (picks guided_json before 0.12)
-    concurrency: int = 16
-    rpm: float | None = None
-    tpm: float | None = None
-    rate_margin_s: float = 0.5
-    budget: BudgetLimits = field(default_factory=BudgetLimits)
-    prices: PriceTable = DEFAULT_PRICES
-    timeouts: Timeouts = field(default_factory=Timeouts)
-    retry: RetryPolicy = field(default_factory=RetryPolicy)
-    cache_path: str | Path | None = None  # None: an in-memory cache for this run only
-    cache_synchronous: str = "NORMAL"
-    replay: bool = False
-    progress: bool | None = None  # None: on when stderr is a TTY
-    clock: Clock | None = None
-    seed: int | None = None  # of the backoff jitter
-    priorities: Mapping[Role, int] = field(default_factory=lambda: DEFAULT_PRIORITIES)
-    reask: bool = True
-    adapt_to_headers: bool = True
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.concurrency, int) or self.concurrency < 1:
-            raise ConfigError("concurrency", f"must be a positive int, got {self.concurrency!r}")
-        for name in ("rpm", "tpm"):
-            value = getattr(self, name)
-            if value is not None and value <= 0:
-                raise ConfigError(name, f"must be > 0 or None, got {value!r}")
-        if not self.replay and not self.base_url:
-            raise ConfigError("base_url", "required unless replay is set")
-
-    def profile(self) -> ProviderProfile:
-        return get_profile(
-            self.provider, api_version=self.api_version, server_version=self.server_version
-        )
-
-
-def _zero_usage(seconds: float) -> dict[str, Any]:
-    return {
-        "requests": 0,
-        "prompt_tokens": 0,
-        "completion_tokens": 0,
-        "tokens": 0,
-        "usd": 0.0,
-        "seconds": seconds,
-        "prompt_tokens_estimated": False,
-    }
-
-
-@dataclass(frozen=True)
-class VLMResult:
-    """A validated answer and how it was obtained.
-
-    `usage` is what THIS submission cost: zero requests and dollars when it came from the cache
-    (`cached`) or from an identical request in flight (`shared`).
-    """
-
-    role: Role
-    answer: Any
-    raw_text: str
-    usage: Mapping[str, Any]
-    cache_key: str
-    cached: bool
-    attempts: int
-    latency_s: float
-    clip_id: str = ""
-    shared: bool = False
-    metadata: Mapping[str, Any] = field(default_factory=dict)
-
-    def answer_dict(self) -> dict[str, Any]:
-        if dataclasses.is_dataclass(self.answer) and not isinstance(self.answer, type):
-            return dataclasses.asdict(self.answer)
-        return dict(self.answer) if isinstance(self.answer, Mapping) else {"value": self.answer}
-
-    def call_record(self) -> dict[str, Any]:
-        """The entry for a results line's `calls` list (DESIGN.md section 3)."""
-        return {
-            "role": self.role.value,
-            **dict(self.metadata),
-            "answer": self.answer_dict(),
-            "cache_key": self.cache_key,
-            "cached": self.cached,
-            "usage": dict(self.usage),
-        }
 
 
 @dataclass
@@ -312,7 +218,7 @@ class Orchestrator:
             role=request.role,
             answer=answer,
             raw_text=record.raw_text,
-            usage=_zero_usage(self.clock.now() - start),
+            usage=zero_usage(self.clock.now() - start),
             cache_key=key,
             cached=True,
             attempts=0,
@@ -357,7 +263,7 @@ class Orchestrator:
         return dataclasses.replace(
             result,
             shared=True,
-            usage=_zero_usage(seconds),
+            usage=zero_usage(seconds),
             latency_s=seconds,
             clip_id=request.clip_id,
             metadata=request.metadata,
@@ -424,7 +330,7 @@ class Orchestrator:
         priority = request.effective_priority(cfg.priorities)
         schema = request.answer_schema
         payload = request.encode_body(self.profile, cfg.model)
-        usage = _zero_usage(0.0)
+        usage = zero_usage(0.0)
         attempts = 0
         retries = 0
         reasked = False
