@@ -221,6 +221,11 @@ def test_a_clip_folder_is_a_corpus_of_one(tmp_path: Path) -> None:
     assert entries[0].reader is not None and entries[0].reader.rel == "solo"
     with pytest.raises(ClipFormatError):
         list(iter_corpus(tmp_path / "missing"))
+    (tmp_path / "solo" / "meta.json").unlink()
+    entries = list(iter_corpus(tmp_path / "solo"))
+    assert [(e.name, e.ok) for e in entries] == [("solo", False)]
+    assert isinstance(entries[0].error, ClipFormatError)
+    assert entries[0].error.file == "solo/meta.json"
 
 
 def test_frame_cache_keeps_to_its_budget() -> None:

@@ -90,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
         label = {"packed": "packed", "fresh": "fresh ", "no-depth": "skip  "}[status]
         detail = " (no depth)" if status == "no-depth" else ""
         print(f"{label} {entry.name}{detail}", flush=True)
-    single_clip = (args.corpus / "meta.json").exists()
+    single_clip = clip_dirs(args.corpus) == [args.corpus]
     if indexes and not single_clip:  # one clip folder is not a corpus: no corpus index
         write_packed_index(args.corpus, indexes)
     print(

@@ -3,7 +3,7 @@
 Which folders are clips: every sub-folder with a meta.json, and every sub-folder without one that
 still looks like a clip (rgb/, rgb.mp4 or depth/): that one is yielded as an invalid entry, so a
 clip that lost its meta.json is reported rather than silently skipped. A folder that is itself a
-clip is treated as a corpus of that one clip.
+clip (by the same rule) is treated as a corpus of that one clip.
 """
 
 from __future__ import annotations
@@ -60,7 +60,7 @@ def clip_dirs(corpus: str | os.PathLike[str]) -> list[Path]:
     root = Path(corpus)
     if not root.is_dir():
         raise ClipFormatError(str(root), None, "not a corpus folder")
-    if (root / "meta.json").exists():
+    if _looks_like_clip(root):  # a clip, perhaps one that lost its meta.json
         return [root]
     with os.scandir(root) as it:
         names = sorted(e.name for e in it if not e.name.startswith(".") and e.is_dir())
