@@ -72,13 +72,16 @@ class PerceptionParams:
     min_coverage_deg: float = 100.0
     # Or skin along this much of the outline, from any direction (a hand lying across the object).
     long_touch_fraction: float = 0.22
+    # Pictures are judged at most this large (short side): a VLM sees a downscaled image too, the
+    # discriminator's crops arrive enlarged, and the cost grows with the pixel count.
+    max_short_side: int = 320
 
 
 @dataclass(frozen=True)
 class ContactState:
     """The hand-object state seen in one picture.
 
-    `score` is in [0, 1]; at least 0.5 means in contact, and the distance from 0.5 says how clear the
+    `gap_px` is in the input picture's pixels. `score` is in [0, 1]; at least 0.5 means in contact, and the distance from 0.5 says how clear the
     picture is (the localizer's fallback picks the most ambiguous tile by it).
     """
 
@@ -174,6 +177,13 @@ def judge_contact(image_bgr: np.ndarray, params: PerceptionParams | None = None)
     """Judge whether the hand in one picture (a frame, a crop or a grid tile) touches an object."""
     p = params or PerceptionParams()
     h, w = image_bgr.shape[:2]
+    to_input = 1.0  # working pixels -> the input's pixels, so gaps are reported in the input's
+    if min(h, w) > p.max_short_side:
+        f = p.max_short_side / min(h, w)
+        size = (max(1, round(w * f)), max(1, round(h * f)))
+        image_bgr = cv2.resize(image_bgr, size, interpolation=cv2.INTER_AREA)
+        to_input = min(h, w) / p.max_short_side
+        h, w = image_bgr.shape[:2]
     scale = max(min(h, w), 1) / 480.0
     area = h * w
     skin_raw, obj_raw = classify_pixels(image_bgr, p)
@@ -251,7 +261,7 @@ def judge_contact(image_bgr: np.ndarray, params: PerceptionParams | None = None)
         score=float(score),
         hand_visible=hand_visible,
         object_visible=object_visible,
-        gap_px=0.0 if touch_px else gap,
+        gap_px=0.0 if touch_px else gap * to_input,
         touch_px=touch_px,
         coverage_deg=coverage,
         object_name=name,
