@@ -5,6 +5,7 @@ docs/orchestrator.md explains each option.
 
 from __future__ import annotations
 
+import random
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,6 +45,7 @@ class OrchestratorConfig:
     progress: bool | None = None  # None: on when stderr is a TTY
     clock: Clock | None = None
     seed: int | None = None  # of the backoff jitter
+    rng: random.Random | None = field(default=None, compare=False)  # wins over seed
     priorities: Mapping[Role, int] = field(default_factory=lambda: DEFAULT_PRIORITIES)
     reask: bool = True
     adapt_to_headers: bool = True

@@ -82,7 +82,7 @@ class Orchestrator:
         self.client: ChatClient | None = None
         self.cache: Cache | None = None
         self.progress: ProgressDisplay | None = None
-        self._rng = random.Random(config.seed)
+        self._rng = config.rng if config.rng is not None else random.Random(config.seed)
 
     # -- lifecycle -------------------------------------------------------------------------
 

@@ -123,6 +123,29 @@ async def test_orchestrator_backoff_without_hint_is_capped_and_jittered() -> Non
     assert max(waits) <= 4.0
 
 
+async def test_injected_rng_drives_the_jitter() -> None:
+    policy = RetryPolicy(max_attempts=4, base_delay=1.0, max_delay=4.0, jitter=1.0)
+    waits = []
+    for _ in range(2):
+        clock = FakeClock()
+        async with FaultServer() as server:
+            server.script("500", "502", "503")
+            cfg = OrchestratorConfig(
+                base_url=server.base_url,
+                provider="vllm",
+                progress=False,
+                clock=clock,
+                retry=policy,
+                rng=random.Random(42),
+            )
+            async with Orchestrator(cfg) as orch:
+                await orch.submit(request())
+        waits.append([s for s in clock.sleeps if s > 0])
+    expected_rng = random.Random(42)
+    expected = [policy.delay(n, None, expected_rng) for n in (1, 2, 3)]
+    assert waits[0] == waits[1] == expected
+
+
 async def test_retry_after_beyond_limit_fails_fast() -> None:
     async with FaultServer() as server:
         server.script("429:Retry-After=86400")
