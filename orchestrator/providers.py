@@ -131,6 +131,8 @@ PROFILES: Mapping[str, ProviderProfile] = {
         "vllm", structured="structured_outputs", supports_detail=False, key_required=False
     ),
     "ollama": ProviderProfile("ollama", structured="format", key_required=False),
+    # Any other OpenAI-shaped server that needs no key: the simulated VLM, llama.cpp, LM Studio.
+    "local": ProviderProfile("local", key_required=False),
 }
 
 

@@ -28,10 +28,7 @@ def first_available(m, attempt, weights, available) -> int:
     return int(np.flatnonzero(available)[np.argmax(weights[available])])
 
 
-async def test_perfect_simulated_judge_localizes_both_transitions(
-    tmp_path: Path, monkeypatch
-) -> None:
-    monkeypatch.setenv("OPENAI_API_KEY", "sk-test-not-a-secret")
+async def test_perfect_simulated_judge_localizes_both_transitions(tmp_path: Path) -> None:
     frames = painted_clip()
     hands = tuple(
         HandFrame(t=t, wrist=(120.0, 125.0), bbox=(60.0, 80.0, 240.0, 170.0), score=1.0)
@@ -40,7 +37,9 @@ async def test_perfect_simulated_judge_localizes_both_transitions(
     server = SimVLMServer(SimVLMConfig(error_scale=0.0, seed=3))
     base_url = await server.start()
     try:
-        config = OrchestratorConfig(base_url=base_url, model="gpt-4o", progress=False)
+        config = OrchestratorConfig(
+            base_url=base_url, model="gpt-4o", provider="local", progress=False
+        )
         async with Orchestrator(config) as orch:
             roles = OrchestratedRoles(
                 orch,

@@ -1,0 +1,422 @@
+"""The corpus runner: the motion stage in batches, then the VLM stage across all clips at once.
+
+`run_corpus` is a function over a shard of clips (a corpus folder, or an explicit list of clip
+folders), so a scale-out layer can hand each worker its shard. Output, in OUT:
+
+- results.jsonl: one line per clip and trial, appended and flushed as each finishes (see
+  pipeline.results); a rerun skips the (clip, trial) pairs already "ok";
+- vlm_cache.sqlite: every VLM answer, content-addressed, so a resumed or repeated run never pays
+  for an answer twice (and `replay` serves from it alone);
+- dynamics/<clip>.npz: the motion stage's output per clip (egoloc dynamics' format);
+- prompts/<clip>/trial<k>/: with save_prompts, exactly what the VLM was shown;
+- run.json: the run's manifest (method, VLM endpoint and model, never a key).
+
+The VLM stage is bounded only by the orchestrator's limits (concurrency, RPM, TPM, budget) and by
+`max_clips_in_flight`, which caps the memory of clips waiting on the VLM.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import sys
+import time
+import zlib
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+
+from egoloc_jax.io.corpus import CorpusEntry, iter_corpus
+from egoloc_jax.io.reader import open_clip
+from egoloc_jax.kernels.sampling import sample_anchor
+from egoloc_jax.motion.record import ClipMotion
+from egoloc_jax.motion.stage import MotionOptions, StageTimings, run_motion
+from egoloc_jax.orchestrator import BudgetExhausted, BudgetLimits, Orchestrator, OrchestratorConfig
+from egoloc_jax.pipeline.config import MethodConfig
+from egoloc_jax.pipeline.localize import localize_minima
+from egoloc_jax.pipeline.results import ResultsFile
+from egoloc_jax.pipeline.vlm_roles import FrameCache, OrchestratedRoles, RolePrompts
+
+__all__ = ["RunOptions", "RunSummary", "VLMEndpoint", "run_corpus", "run_corpus_async"]
+
+
+@dataclass(frozen=True)
+class VLMEndpoint:
+    """Where the VLM is. kind "sim" starts the simulated VLM on 127.0.0.1 for the run.
+
+    For a real endpoint give base_url, model and provider (openai, azure, gemini-openai, vllm,
+    ollama); the key is read from the environment variable api_key_env (or the provider's
+    default), never stored.
+    """
+
+    kind: str = "sim"
+    base_url: str | None = None
+    model: str = "gpt-4o"
+    provider: str = "openai"
+    api_key_env: str | None = None
+    sim_error_scale: float = 1.0
+    sim_seed: int = 0
+    sim_latency_ms: float = 0.0
+    sim_log: Path | None = None
+
+    def manifest(self) -> dict[str, Any]:
+        out = {"kind": self.kind, "model": self.model, "provider": self.provider}
+        if self.kind == "sim":
+            out |= {"error_scale": self.sim_error_scale, "seed": self.sim_seed}
+        else:
+            out |= {"base_url": self.base_url, "api_key_env": self.api_key_env}
+        return out
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    trials: int = 5
+    seed: int = 0
+    method: MethodConfig = field(default_factory=MethodConfig)
+    motion: MotionOptions | None = None
+    concurrency: int = 64
+    rpm: float | None = None
+    tpm: float | None = None
+    budget_usd: float | None = None
+    replay: bool = False
+    save_prompts: bool = False
+    max_clips_in_flight: int = 512
+    progress: bool | None = None
+
+
+@dataclass
+class RunSummary:
+    clips: int = 0
+    clip_trials_done: int = 0
+    clip_trials_skipped: int = 0
+    failed: int = 0
+    events: int = 0
+    calls: int = 0
+    requests: int = 0
+    cached_calls: int = 0
+    tokens: int = 0
+    usd: float = 0.0
+    wall_s: float = 0.0
+    motion: StageTimings = field(default_factory=StageTimings)
+    budget_stopped: bool = False
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def describe(self, simulated: bool) -> str:
+        m = self.motion
+        lines = [
+            f"clips: {self.clips}; clip-trials run {self.clip_trials_done}, skipped (done before) "
+            f"{self.clip_trials_skipped}, failed {self.failed}",
+            f"events: {self.events}; VLM calls {self.calls} ({self.cached_calls} from cache), "
+            f"billed requests {self.requests}, tokens {self.tokens}, cost ${self.usd:.2f}",
+            f"time: {self.wall_s:.1f} s wall; motion stage {m.clips} clips, {m.frames} frames: "
+            f"decode {m.decode_s:.1f} s, compile {m.compile_s:.1f} s ({m.compiles} shapes), "
+            f"compute {m.compute_s:.1f} s",
+        ]
+        if self.budget_stopped:
+            lines.append("stopped early: the budget was reached")
+        if simulated:
+            lines.append(
+                "(simulated VLM: tokens and cost are what GPT-4o would bill; they measure the pipeline)"
+            )
+        return "\n".join(lines)
+
+
+_sample = jax.jit(sample_anchor)
+
+
+def _clip_key(seed: int, trial: int, clip: str) -> jax.Array:
+    key = jax.random.fold_in(jax.random.PRNGKey(seed), trial)
+    return jax.random.fold_in(key, zlib.crc32(clip.encode()))
+
+
+def _drawer(seed: int, trial: int, clip: str, n_ac: int):
+    """Anchor sampling with exclusion, from the kernel, seeded by (seed, trial, clip)."""
+    base = _clip_key(seed, trial, clip)
+
+    def draw(minimum: int, attempt: int, weights: np.ndarray, available: np.ndarray) -> int:
+        k = max(n_ac, len(weights))
+        w = np.zeros(k, np.float32)
+        a = np.zeros(k, bool)
+        w[: len(weights)] = weights
+        a[: len(available)] = available
+        key = jax.random.fold_in(jax.random.fold_in(base, minimum), attempt)
+        index, _ = _sample(key, w, a)
+        return int(index)
+
+    return draw
+
+
+def _usage_of(calls: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    total: dict[str, Any] = {
+        "requests": 0,
+        "prompt_tokens": 0,
+        "completion_tokens": 0,
+        "usd": 0.0,
+        "seconds": 0.0,
+    }
+    for call in calls:
+        usage = call.get("usage", {})
+        for key in total:
+            total[key] += usage.get(key, 0) or 0
+    total["calls"] = len(calls)
+    total["cached_calls"] = sum(bool(c.get("cached")) for c in calls)
+    return total
+
+
+class _Run:
+    def __init__(self, out: Path, options: RunOptions, orch: Orchestrator, summary: RunSummary):
+        self.out = out
+        self.options = options
+        self.orch = orch
+        self.summary = summary
+        self.prompts = RolePrompts.load()
+        self.results = ResultsFile(out / "results.jsonl")
+        self.in_flight = asyncio.Semaphore(options.max_clips_in_flight)
+        self.stop_new = False
+
+    def record(self, motion: ClipMotion, trial: int, **fields: Any) -> dict[str, Any]:
+        base = {
+            "clip": motion.name,
+            "trial": trial,
+            "status": "ok",
+            "error": None,
+            "mode": motion.mode,
+            "contact": [],
+            "separation": [],
+            "segments": [],
+            "calls": [],
+            "usage": _usage_of([]),
+            "seed": self.options.seed,
+            "n_pools": len(motion.anchor_pools()),
+            "used_uniform": motion.used_uniform,
+            "flags": motion.flags,
+        }
+        return base | fields
+
+    async def clip_trial(self, motion: ClipMotion, clip_dir: Path, trial: int) -> None:
+        start = time.perf_counter()
+        try:
+            if motion.status != "ok":
+                raise RuntimeError(motion.error or "motion stage failed")
+            reader = open_clip(clip_dir)
+            frames = FrameCache(reader.read_rgb, reader.num_frames)
+            save_dir = (
+                self.out / "prompts" / motion.name / f"trial{trial}"
+                if self.options.save_prompts
+                else None
+            )
+            roles = OrchestratedRoles(
+                self.orch,
+                frames,
+                reader.hands(),
+                clip_id=motion.name,
+                trial=trial,
+                config=self.options.method,
+                prompts=self.prompts,
+                save_dir=save_dir,
+            )
+            found = await localize_minima(
+                motion.anchor_pools(),
+                roles,
+                _drawer(self.options.seed, trial, motion.name, self.options.method.n_ac),
+                num_frames=motion.num_frames,
+                fps=motion.fps,
+                config=self.options.method,
+            )
+            reader.close()
+            calls = [c.to_json() for c in found.calls]
+            line = self.record(
+                motion,
+                trial,
+                contact=list(found.timeline.contact),
+                separation=list(found.timeline.separation),
+                segments=[list(s) for s in found.timeline.segments],
+                calls=calls,
+                usage=_usage_of(calls) | {"wall_s": time.perf_counter() - start},
+                raw_contact=list(found.raw_contact),
+                raw_separation=list(found.raw_separation),
+            )
+        except BudgetExhausted as exc:
+            self.stop_new = True
+            self.summary.budget_stopped = True
+            line = self.record(motion, trial, status="failed", error=f"budget exhausted: {exc}")
+        except Exception as exc:  # a failing clip is recorded, and the run goes on
+            line = self.record(motion, trial, status="failed", error=f"{type(exc).__name__}: {exc}")
+        self.results.append(line)
+        s = self.summary
+        s.clip_trials_done += 1
+        s.failed += line["status"] != "ok"
+        s.events += len(line["contact"]) + len(line["separation"])
+        s.calls += line["usage"]["calls"]
+        s.cached_calls += line["usage"]["cached_calls"]
+        s.requests += line["usage"]["requests"]
+        s.tokens += line["usage"]["prompt_tokens"] + line["usage"]["completion_tokens"]
+        s.usd += line["usage"]["usd"]
+
+
+def _entries(corpus: str | Path | Sequence[str | Path]) -> Iterable[CorpusEntry]:
+    if isinstance(corpus, str | Path):
+        yield from iter_corpus(corpus)
+        return
+    for path in corpus:
+        yield from iter_corpus(path)
+
+
+async def run_corpus_async(
+    corpus: str | Path | Sequence[str | Path],
+    out: str | Path,
+    *,
+    vlm: VLMEndpoint | None = None,
+    options: RunOptions | None = None,
+) -> RunSummary:
+    """Run EgoLoc over a corpus folder (or a list of clip folders, a shard) into `out`."""
+    vlm = vlm or VLMEndpoint()
+    options = options or RunOptions()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "dynamics").mkdir(exist_ok=True)
+    summary = RunSummary()
+    started = time.perf_counter()
+    manifest = {
+        "format": "egoloc-run/1",
+        "corpus": str(corpus) if isinstance(corpus, str | Path) else [str(p) for p in corpus],
+        "vlm": vlm.manifest(),
+        "method": asdict(options.method) | {"name": f"EgoLoc (N_adj={options.method.n_adj})"},
+        "trials": options.trials,
+        "seed": options.seed,
+        "prompts": {p.id: p.cache_version for p in RolePrompts.load().__dict__.values()},
+    }
+    (out / "run.json").write_text(json.dumps(manifest, indent=1))
+
+    sim = None
+    base_url = vlm.base_url
+    if vlm.kind == "sim":
+        from egoloc_jax.simvlm import BackgroundSimVLM, SimVLMConfig
+
+        sim = BackgroundSimVLM(
+            SimVLMConfig(
+                seed=vlm.sim_seed,
+                error_scale=vlm.sim_error_scale,
+                latency_ms=vlm.sim_latency_ms,
+                log_path=vlm.sim_log,
+            )
+        )
+        base_url = sim.start()
+    elif not base_url:
+        raise ValueError("VLMEndpoint.base_url: required for a real endpoint")
+    config = OrchestratorConfig(
+        base_url=str(base_url),
+        model=vlm.model,
+        provider="local" if vlm.kind == "sim" else vlm.provider,
+        api_key_env=None if vlm.kind == "sim" else vlm.api_key_env,
+        concurrency=options.concurrency,
+        rpm=options.rpm,
+        tpm=options.tpm,
+        budget=BudgetLimits(usd=options.budget_usd),
+        cache_path=out / "vlm_cache.sqlite",
+        replay=options.replay,
+        progress=False,
+    )
+    method = options.method
+    motion_options = options.motion or MotionOptions(
+        n_adj=method.n_adj, n_ac=method.n_ac, force_2d=method.sampling == "2d"
+    )
+    loop = asyncio.get_running_loop()
+    motion_queue: asyncio.Queue[ClipMotion | None] = asyncio.Queue()
+    clip_dirs: dict[str, Path] = {}
+
+    def motion_worker() -> None:
+        def entries() -> Iterable[CorpusEntry]:
+            for entry in _entries(corpus):
+                clip_dirs[entry.name] = entry.path
+                summary.clips += 1
+                yield entry
+
+        try:
+            for record in run_motion(entries(), motion_options, timings=summary.motion):
+                if record.status == "ok":
+                    record.save(out / "dynamics" / f"{record.name}.npz")
+                loop.call_soon_threadsafe(motion_queue.put_nowait, record)
+        finally:
+            loop.call_soon_threadsafe(motion_queue.put_nowait, None)
+
+    try:
+        async with Orchestrator(config) as orch:
+            run = _Run(out, options, orch, summary)
+            worker = loop.run_in_executor(None, motion_worker)
+            tasks: set[asyncio.Task[None]] = set()
+            progress = _Progress(options.progress, summary)
+            while True:
+                motion = await motion_queue.get()
+                if motion is None:
+                    break
+                for trial in range(options.trials):
+                    if run.results.is_done(motion.name, trial):
+                        summary.clip_trials_skipped += 1
+                        continue
+                    if run.stop_new:
+                        break
+                    await run.in_flight.acquire()
+                    task = asyncio.create_task(
+                        run.clip_trial(motion, clip_dirs[motion.name], trial)
+                    )
+                    tasks.add(task)
+                    task.add_done_callback(lambda t: (tasks.discard(t), run.in_flight.release()))
+                progress.maybe_print()
+            await worker
+            while tasks:
+                await asyncio.wait(set(tasks), timeout=1.0)
+                progress.maybe_print()
+            run.results.close()
+            progress.done()
+    finally:
+        if sim is not None:
+            sim.stop()
+    summary.wall_s = time.perf_counter() - started
+    (out / "summary.json").write_text(json.dumps(summary.to_json(), indent=1))
+    return summary
+
+
+class _Progress:
+    def __init__(self, enabled: bool | None, summary: RunSummary) -> None:
+        self.enabled = sys.stderr.isatty() if enabled is None else enabled
+        self.summary = summary
+        self.last = 0.0
+        self.start = time.perf_counter()
+
+    def maybe_print(self) -> None:
+        now = time.perf_counter()
+        if self.enabled and now - self.last >= 1.0:
+            self.last = now
+            s = self.summary
+            print(
+                f"\r[{now - self.start:6.1f}s] clips {s.motion.clips} through motion, "
+                f"{s.clip_trials_done} clip-trials done ({s.failed} failed), "
+                f"{s.calls} VLM calls, ${s.usd:.2f}",
+                end="",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    def done(self) -> None:
+        if self.enabled:
+            self.last = 0.0
+            self.maybe_print()
+            print(file=sys.stderr)
+
+
+def run_corpus(
+    corpus: str | Path | Sequence[str | Path],
+    out: str | Path,
+    *,
+    vlm: VLMEndpoint | None = None,
+    options: RunOptions | None = None,
+) -> RunSummary:
+    """Synchronous `run_corpus_async`, for scripts and offline jobs."""
+    return asyncio.run(run_corpus_async(corpus, out, vlm=vlm, options=options))
