@@ -104,14 +104,10 @@ class SQLiteStore:
         elif row[0] != CACHE_FORMAT:
             raise ValueError(f"{self.path}: meta.format is {row[0]!r}, expected {CACHE_FORMAT!r}")
 
-    def get(self, key: str) -> CacheRecord | None:
-        row = self._db.execute(
-            "SELECT key, role, model, raw_text, answer, usage, attempts, created "
-            "FROM answers WHERE key = ?",
-            (key,),
-        ).fetchone()
-        if row is None:
-            return None
+    _COLUMNS = "key, role, model, raw_text, answer, usage, attempts, created"
+
+    @staticmethod
+    def _record(row: tuple[Any, ...]) -> CacheRecord:
         return CacheRecord(
             key=row[0],
             role=row[1],
@@ -123,20 +119,48 @@ class SQLiteStore:
             created=float(row[7]),
         )
 
-    def put(self, record: CacheRecord) -> None:
-        self._db.execute(
-            "INSERT OR IGNORE INTO answers VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-            (
-                record.key,
-                record.role,
-                record.model,
-                record.raw_text,
-                json.dumps(dict(record.answer), sort_keys=True),
-                json.dumps(dict(record.usage), sort_keys=True),
-                int(record.attempts),
-                float(record.created or time.time()),
-            ),
+    def get(self, key: str) -> CacheRecord | None:
+        return self.get_many([key]).get(key)
+
+    def get_many(self, keys: list[str]) -> dict[str, CacheRecord]:
+        found: dict[str, CacheRecord] = {}
+        unique = list(dict.fromkeys(keys))
+        for start in range(0, len(unique), 500):  # under SQLite's bound-variable limit
+            chunk = unique[start : start + 500]
+            marks = ",".join("?" * len(chunk))
+            query = f"SELECT {self._COLUMNS} FROM answers WHERE key IN ({marks})"
+            for row in self._db.execute(query, chunk):
+                found[row[0]] = self._record(row)
+        return found
+
+    @staticmethod
+    def _row(record: CacheRecord) -> tuple[Any, ...]:
+        return (
+            record.key,
+            record.role,
+            record.model,
+            record.raw_text,
+            json.dumps(dict(record.answer), sort_keys=True),
+            json.dumps(dict(record.usage), sort_keys=True),
+            int(record.attempts),
+            float(record.created or time.time()),
         )
+
+    def put(self, record: CacheRecord) -> None:
+        self.put_many([record])
+
+    def put_many(self, records: list[CacheRecord]) -> None:
+        """All in one transaction: committed together, or (killed midway) not at all."""
+        rows = [self._row(r) for r in records]
+        self._db.execute("BEGIN IMMEDIATE")
+        try:
+            self._db.executemany(
+                "INSERT OR IGNORE INTO answers VALUES (?, ?, ?, ?, ?, ?, ?, ?)", rows
+            )
+        except sqlite3.Error:
+            self._db.execute("ROLLBACK")
+            raise
+        self._db.execute("COMMIT")
 
     def count(self) -> int:
         return int(self._db.execute("SELECT COUNT(*) FROM answers").fetchone()[0])
@@ -152,43 +176,120 @@ class SQLiteStore:
 
 
 class SQLiteCache:
-    """The async face of SQLiteStore: every call runs on one dedicated thread, in order."""
+    """The async face of SQLiteStore, with two threads and two connections (WAL lets one
+    writer and readers work at once), so that answers to commit never queue behind lookups.
+
+    The writer group-commits: puts that arrive while a commit runs are written together in the
+    next transaction. A put returns only once its answer is committed.
+    """
 
     def __init__(self, path: str | Path, *, synchronous: str = "NORMAL") -> None:
         self.path = Path(path)
         self._synchronous = synchronous
-        self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="egoloc-cache")
-        self._store: SQLiteStore | None = None
+        self._reader = ThreadPoolExecutor(max_workers=1, thread_name_prefix="egoloc-cache-read")
+        self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="egoloc-cache-write")
+        self._stores: dict[str, SQLiteStore] = {}
         self._open_lock = threading.Lock()
+        self._pending: list[tuple[CacheRecord, asyncio.Future[None]]] = []
+        self._pending_lock = threading.Lock()
+        self._flush_scheduled = False
+        self._lookups: list[tuple[str, asyncio.Future[CacheRecord | None]]] = []
+        self._lookup_scheduled = False
+        self.commits = 0  # transactions, for the curious: fewer than puts under load
 
-    def _ensure(self) -> SQLiteStore:
+    def _store(self, role: str) -> SQLiteStore:
         with self._open_lock:
-            if self._store is None:
-                self._store = SQLiteStore(self.path, synchronous=self._synchronous)
-            return self._store
+            if role not in self._stores:
+                # The writer opens first: it creates the file, the schema and WAL mode.
+                if role == "read" and "write" not in self._stores:
+                    self._stores["write"] = SQLiteStore(self.path, synchronous=self._synchronous)
+                self._stores[role] = SQLiteStore(self.path, synchronous=self._synchronous)
+            return self._stores[role]
 
-    async def _run(self, fn: Any, *args: Any) -> Any:
+    async def _read(self, fn: Any, *args: Any) -> Any:
         loop = asyncio.get_running_loop()
-        return await loop.run_in_executor(self._executor, lambda: fn(self._ensure(), *args))
+        return await loop.run_in_executor(self._reader, lambda: fn(self._store("read"), *args))
 
     async def get(self, key: str) -> CacheRecord | None:
-        return await self._run(SQLiteStore.get, key)
+        # Batched like the writes: lookups that arrive while one runs share the next SELECT, so
+        # a burst of submissions costs a few thread hops, not one per request.
+        loop = asyncio.get_running_loop()
+        done: asyncio.Future[CacheRecord | None] = loop.create_future()
+        with self._pending_lock:
+            self._lookups.append((key, done))
+            schedule = not self._lookup_scheduled
+            self._lookup_scheduled = True
+        if schedule:
+            self._reader.submit(self._lookup, loop)
+        return await done
+
+    def _lookup(self, loop: asyncio.AbstractEventLoop) -> None:
+        with self._pending_lock:
+            batch, self._lookups = self._lookups, []
+            self._lookup_scheduled = False
+        if not batch:
+            return
+        try:
+            found = self._store("read").get_many([key for key, _ in batch])
+        except Exception as exc:
+            for _, done in batch:
+                loop.call_soon_threadsafe(_settle, done, exc)
+            return
+        for key, done in batch:
+            loop.call_soon_threadsafe(_settle, done, None, found.get(key))
 
     async def put(self, record: CacheRecord) -> None:
+        loop = asyncio.get_running_loop()
+        done: asyncio.Future[None] = loop.create_future()
+        with self._pending_lock:
+            self._pending.append((record, done))
+            schedule = not self._flush_scheduled
+            self._flush_scheduled = True
+        if schedule:
+            self._writer.submit(self._flush, loop)
         # Shielded: once an answer arrived it is written even if the caller is cancelled now.
-        await asyncio.shield(self._run(SQLiteStore.put, record))
+        await asyncio.shield(done)
+
+    def _flush(self, loop: asyncio.AbstractEventLoop) -> None:
+        with self._pending_lock:
+            batch, self._pending = self._pending, []
+            self._flush_scheduled = False
+        if not batch:
+            return
+        error: BaseException | None = None
+        try:
+            self._store("write").put_many([record for record, _ in batch])
+            self.commits += 1
+        except Exception as exc:  # handed to every waiter of this batch
+            error = exc
+        for _, done in batch:
+            loop.call_soon_threadsafe(_settle, done, error)
 
     async def count(self) -> int:
-        return await self._run(SQLiteStore.count)
+        return await self._read(SQLiteStore.count)
 
     async def keys(self) -> list[str]:
-        return await self._run(SQLiteStore.keys)
+        return await self._read(SQLiteStore.keys)
 
     async def close(self) -> None:
-        if self._store is not None:
-            await self._run(SQLiteStore.close)
-            self._store = None
-        self._executor.shutdown(wait=True)
+        loop = asyncio.get_running_loop()
+        # The writer first: its queue holds any flush still to run.
+        await loop.run_in_executor(self._writer, lambda: None)
+        for role, executor in (("write", self._writer), ("read", self._reader)):
+            store = self._stores.pop(role, None)
+            if store is not None:
+                await loop.run_in_executor(executor, store.close)
+        self._writer.shutdown(wait=True)
+        self._reader.shutdown(wait=True)
 
     def __repr__(self) -> str:
         return f"SQLiteCache({str(self.path)!r})"
+
+
+def _settle(done: asyncio.Future[Any], error: BaseException | None, value: Any = None) -> None:
+    if done.done():  # its waiter was cancelled
+        return
+    if error is None:
+        done.set_result(value)
+    else:
+        done.set_exception(error)

@@ -83,3 +83,27 @@ async def test_sqlite_cache_round_trip_and_wal(tmp_path) -> None:
     reopened = SQLiteCache(path)
     assert (await reopened.get("k1")) == record
     await reopened.close()
+
+
+async def test_concurrent_puts_group_commit_and_batched_gets(tmp_path) -> None:
+    import asyncio
+
+    cache = SQLiteCache(tmp_path / "c.sqlite")
+    records = [
+        CacheRecord(f"k{i:04d}", "checker", "m", f'{{"answer": "yes", "i": {i}}}', {"i": i})
+        for i in range(600)
+    ]
+    await asyncio.gather(*(cache.put(r) for r in records))
+    assert await cache.count() == 600
+    assert 1 <= cache.commits < 600  # puts that queued up shared transactions
+    keys = [f"k{i:04d}" for i in range(0, 1200, 2)]  # half of them are misses
+    got = await asyncio.gather(*(cache.get(k) for k in keys))
+    for key, record in zip(keys, got, strict=True):
+        i = int(key[1:])
+        assert (record is not None) == (i < 600)
+        if record is not None:
+            assert record.answer == {"i": i}
+    await cache.close()
+    store = SQLiteStore(tmp_path / "c.sqlite")
+    assert store.count() == 600 and store.integrity() == "ok"
+    store.close()
