@@ -51,6 +51,8 @@ def test_cache_is_whole_after_kill_minus_9(tmp_path) -> None:
     finally:
         proc.kill()
         proc.wait(timeout=30)
+        if proc.stdout is not None:
+            proc.stdout.close()
     assert last >= 300
     store = SQLiteStore(path)
     assert store.integrity() == "ok"
