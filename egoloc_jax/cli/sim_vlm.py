@@ -49,6 +49,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     add("--fault-slow", type=float, default=0.0, help="probability of a slow answer")
     add("--slow-s", type=float, default=90.0, help="extra seconds of a slow answer (default 90)")
     add("--log", type=Path, default=None, help="JSONL request log (one line per request)")
+    add("--workers", type=int, default=2, help="threads that decode and judge pictures (2)")
     parser.set_defaults(func=run)
 
 
@@ -79,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
             fault_slow=args.fault_slow,
             slow_s=args.slow_s,
             log_path=args.log,
+            workers=args.workers,
         )
     except SimVLMConfigError as exc:
         raise SystemExit(f"egoloc sim-vlm: {exc}") from exc

@@ -62,6 +62,8 @@ class SimVLMConfig:
     slow_s: float = 90.0
 
     log_path: Path | None = None
+    # Threads that decode and judge pictures (OpenCV and NumPy release the GIL).
+    workers: int = 2
 
     def __post_init__(self) -> None:
         probabilities = (
@@ -90,6 +92,8 @@ class SimVLMConfig:
                 raise SimVLMConfigError(
                     name, f"must be >= 0 (0 = unlimited), got {getattr(self, name)}"
                 )
+        if self.workers < 1:
+            raise SimVLMConfigError("workers", f"must be >= 1, got {self.workers}")
         if not 0 <= self.port <= 65535:
             raise SimVLMConfigError("port", f"must be in [0, 65535], got {self.port}")
         if not self.allow_non_loopback and not is_loopback(self.host):

@@ -16,6 +16,7 @@ import threading
 import time
 from collections import Counter
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -27,7 +28,7 @@ from egoloc_jax.simvlm.images import ImageDecodeError, decode_data_url
 from egoloc_jax.simvlm.judge import Judgement, judge_request
 from egoloc_jax.simvlm.perception import PerceptionParams
 from egoloc_jax.simvlm.ratelimit import LimitDecision, SlidingWindowLimiter
-from egoloc_jax.simvlm.request import RequestError, content_hash, parse_request
+from egoloc_jax.simvlm.request import ParsedRequest, RequestError, content_hash, parse_request
 from egoloc_jax.simvlm.requestlog import RequestLog
 from egoloc_jax.simvlm.usage import completion_tokens, prompt_tokens
 
@@ -77,6 +78,7 @@ class SimVLMServer:
         self._log = RequestLog(self.config.log_path)
         self._runner: web.AppRunner | None = None
         self._base_url: str | None = None
+        self._pool = ThreadPoolExecutor(max(1, self.config.workers), thread_name_prefix="simvlm")
 
     @property
     def base_url(self) -> str:
@@ -111,7 +113,12 @@ class SimVLMServer:
         if self._runner is not None:
             await self._runner.cleanup()
             self._runner = None
+        self._pool.shutdown(wait=True)
         self._log.close()
+
+    def _judge(self, parsed: ParsedRequest, key: str) -> Judgement:
+        images = [decode_data_url(p.url, field=p.field) for p in parsed.images]
+        return judge_request(parsed, key, self.errors, self.perception, images)
 
     async def _models(self, request: web.Request) -> web.Response:
         return web.json_response(
@@ -189,8 +196,11 @@ class SimVLMServer:
         try:
             parsed = parse_request(body)
             rec["role"] = parsed.role
-            images = [decode_data_url(p.url, field=p.field) for p in parsed.images]
-            judgement = judge_request(parsed, key, self.errors, self.perception, images)
+            # Decoding and perception release the GIL (OpenCV, NumPy): a few threads keep the
+            # event loop free and let the server use more than one core.
+            judgement = await asyncio.get_running_loop().run_in_executor(
+                self._pool, self._judge, parsed, key
+            )
         except (RequestError, ImageDecodeError) as exc:
             return self._respond(
                 rec,
