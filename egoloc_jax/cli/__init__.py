@@ -39,6 +39,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    from egoloc_jax.compile_cache import enable_compilation_cache
+
+    enable_compilation_cache()
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
