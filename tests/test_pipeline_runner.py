@@ -82,3 +82,23 @@ def test_corrupt_clip_is_recorded_as_failed_and_the_run_goes_on(
     assert records[victim.name]["status"] == "failed"
     assert "000003.png" in records[victim.name]["error"]
     assert all(r["status"] == "ok" for name, r in records.items() if name != victim.name)
+
+
+def test_localize_one_clip_as_a_library_call(corpus: Path) -> None:
+    import egoloc_jax
+
+    clip = sorted(corpus.iterdir())[1]
+    records = egoloc_jax.localize(
+        clip,
+        vlm=egoloc_jax.VLMEndpoint(sim_error_scale=0.0),
+        options=egoloc_jax.RunOptions(trials=2, progress=False),
+    )
+    assert [r["trial"] for r in records] == [0, 1]
+    assert all(r["clip"] == clip.name and r["status"] == "ok" for r in records)
+
+
+def test_localize_refuses_a_folder_that_is_not_a_clip(tmp_path: Path) -> None:
+    import egoloc_jax
+
+    with pytest.raises(FileNotFoundError, match="meta.json"):
+        egoloc_jax.localize(tmp_path)
