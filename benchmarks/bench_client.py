@@ -2,8 +2,8 @@
 
     python -m benchmarks.bench_client [--requests 1000] [--concurrency 8 64 256] [--repeats 3]
 
-The simulated VLM runs in its own process (`egoloc sim-vlm --port 0`) with no latency, no limits and
-no faults, so this process's CPU time is the client's alone. Requests are small checker requests
+The simulated VLM runs in its own process (`egoloc sim-vlm --port 0`) with no latency (unless
+`--latency-ms` is given), no limits and no faults, so this process's CPU time is the client's alone. Requests are small checker requests
 with distinct contents (a 64 x 48 picture and a text nonce), so the server's own work stays small.
 
 Two patterns send the same requests:
@@ -134,12 +134,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--reference-requests", type=int, default=300, help="per reference run")
     parser.add_argument("--concurrency", type=int, nargs="+", default=[8, 64, 256])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--latency-ms",
+        type=float,
+        default=0.0,
+        help="the server's median latency (default 0; e.g. 200 shows what concurrency buys)",
+    )
     parser.add_argument("--json", type=Path, default=None, help="also write the figures here")
     args = parser.parse_args(argv)
     os.environ.setdefault(KEY_ENV, "simulated-server-placeholder")
 
+    command = [sys.executable, "-m", "egoloc_jax", "sim-vlm", "--port", "0"]
+    command += ["--latency-ms", str(args.latency_ms)]
     server = subprocess.Popen(
-        [sys.executable, "-m", "egoloc_jax", "sim-vlm", "--port", "0"],
+        command,
         stdout=subprocess.PIPE,
         text=True,
     )
@@ -188,7 +196,8 @@ def main(argv: list[str] | None = None) -> int:
         (k for k in figures if k.startswith("orchestrator")), key=lambda k: figures[k]["rps"]
     )
     print(
-        "simulated VLM, zero latency, no limits, no faults; figures measure the client, not GPT-4o"
+        f"simulated VLM, latency {args.latency_ms:g} ms, no limits, no faults; "
+        "figures measure the client, not GPT-4o"
     )
     print(
         f"{'pattern':48s} {'req/s':>8s} {'client CPU ms/req':>18s} {'server CPU ms/req':>18s} {'rate x':>7s} {'CPU /':>6s}"
