@@ -202,3 +202,37 @@ def test_background_server_for_sync_callers_and_loopback_only() -> None:
     SimVLMConfig(host="0.0.0.0", allow_non_loopback=True)  # only when asked explicitly
     with pytest.raises(SimVLMConfigError, match="sum"):
         SimVLMConfig(fault_5xx=0.6, fault_drop=0.6)
+
+
+def test_latency_is_lognormal_around_the_median_and_seeded() -> None:
+    server = SimVLMServer(SimVLMConfig(latency_ms=100.0, latency_sigma=0.5, seed=2))
+    draws = [server._latency_s(f"k{i}", 1) for i in range(2000)]
+    assert np.median(draws) == pytest.approx(0.100, rel=0.08)
+    assert np.percentile(draws, 84) / np.median(draws) == pytest.approx(np.exp(0.5), rel=0.1)
+    assert draws == [server._latency_s(f"k{i}", 1) for i in range(2000)]
+    assert SimVLMServer(SimVLMConfig())._latency_s("k", 1) == 0.0
+
+
+def test_cli_serves_on_a_free_port_and_prints_its_url(tmp_path) -> None:
+    import subprocess
+    import sys
+
+    log = tmp_path / "cli.jsonl"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "egoloc_jax", "sim-vlm", "--port", "0", "--log", str(log)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        base = proc.stdout.readline().strip()
+        assert base.startswith("http://127.0.0.1:") and base.endswith("/v1")
+        data = json.dumps(tiny_checker(0)).encode()
+        req = urllib.request.Request(
+            base + "/chat/completions", data=data, headers={"Content-Type": "application/json"}
+        )
+        with urllib.request.urlopen(req, timeout=30) as resp:
+            assert resp.status == 200
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+    assert sum(answered_counts(log).values()) == 1
