@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import sys
 import time
@@ -92,7 +93,12 @@ def write_corpus(
             done.append(Path(_one(job)))
             report(len(done))
     else:
-        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) as pool:
+        # spawn, not fork: the parent may hold the writer's thread pool, and forking a process
+        # with threads can deadlock the child.
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(
+            max_workers=workers, initializer=_init_worker, mp_context=ctx
+        ) as pool:
             for folder in pool.map(_one, jobs, chunksize=1):
                 done.append(Path(folder))
                 report(len(done))

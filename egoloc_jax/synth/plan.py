@@ -34,6 +34,7 @@ __all__ = [
     "TASK_KINDS",
     "Interaction",
     "Plan",
+    "draw_rare_case",
     "make_plan",
 ]
 
@@ -371,6 +372,19 @@ def _pick_colour(rng, used: list[int], like: int | None = None) -> int:
 
 
 # -- the plan -----------------------------------------------------------------------------------
+def draw_rare_case(rng: np.random.Generator, preset: str) -> str | None:
+    """The rare case of a clip, or None: the first draw of every plan attempt."""
+    draw = rng.random()
+    acc = 0.0
+    for name, p in RARE_CASE_PROBABILITY.items():
+        if name == "monotonic_speed" and preset != "desktil":
+            continue
+        acc += p
+        if draw < acc:
+            return name
+    return None
+
+
 def make_plan(
     preset: str,
     rng: np.random.Generator,
@@ -406,16 +420,9 @@ def _make_plan_once(
         raise ValueError(f"clutter must be one of {CLUTTER_LEVELS}, got {clutter!r}")
     cfg = PRESETS[preset]
     fps = cfg["fps"]
+    drawn = draw_rare_case(rng, preset)
     if rare is None:
-        draw = rng.random()
-        acc = 0.0
-        for name, p in RARE_CASE_PROBABILITY.items():
-            if name == "monotonic_speed" and preset != "desktil":
-                continue
-            acc += p
-            if draw < acc:
-                rare = name
-                break
+        rare = drawn
     if task_kind is None:
         task_kind = "pick_and_place" if preset == "desktil" else str(rng.choice(TASK_KINDS))
     if task_kind not in TASK_KINDS:
@@ -425,8 +432,9 @@ def _make_plan_once(
     b = _Builder(rng, preset, scale, tremor=task_kind in ("pick_and_place", "pour"))
     objects: list[ObjectSpec] = []
     used_colours: list[int] = []
-    # The resting hand must not stand over an object: x, y, radius kept clear.
-    keep_out: list[np.ndarray] = [np.array([REST[0] - 0.06, REST[1] + 0.07, 0.09])]
+    # Keep clear (x, y, radius) the desk the resting hand covers in the image, so that a clip
+    # does not open on a hand that looks as if it touched something.
+    keep_out: list[np.ndarray] = [np.array([REST[0] - 0.03, REST[1] + 0.12, 0.12])]
     targets: list[ObjectSpec] = []
 
     def new_object(kind: str, colour: int | None = None) -> ObjectSpec:
