@@ -82,24 +82,35 @@ def segment_extrema(
 
 
 def _knot_scale(spline: CubicSplineCoef) -> Float[Array, ""]:
+    """95th minus 5th percentile (linear interpolation, as numpy) of the valid knot values."""
     _, x, length = spline
     y = spline_eval(spline, x)
     valid = jnp.arange(x.shape[0]) < length
-    yv = jnp.where(valid, y, jnp.nan)
-    hi = jnp.nanpercentile(yv, 95.0)
-    lo = jnp.nanpercentile(yv, 5.0)
-    return hi - lo
+    ys = jnp.sort(jnp.where(valid, y, jnp.inf))  # one sort serves both percentiles
+    last = jnp.maximum(length - 1, 0).astype(y.dtype)
+
+    def pct(q: float) -> Array:
+        pos = q * last
+        lo = jnp.floor(pos).astype(jnp.int32)
+        hi = jnp.minimum(lo + 1, length - 1)
+        w = pos - lo
+        return ys[lo] * (1 - w) + ys[hi] * w
+
+    return pct(0.95) - pct(0.05)
 
 
 def spline_minima(
     spline: CubicSplineCoef,
     *,
     max_minima: int,
-    min_prominence: float = 0.0,
-    min_separation: float = 0.0,
+    min_prominence: float | Float[Array, ""] = 0.0,
+    min_separation: float | Float[Array, ""] = 0.0,
     scale: Float[Array, ""] | None = None,
 ) -> Minima:
-    """Interior local minima of one spline, filtered and padded to ``max_minima`` (static)."""
+    """Interior local minima of one spline, filtered and padded to ``max_minima`` (static).
+
+    ``min_prominence`` and ``min_separation`` may be traced (they set no shape).
+    """
     if not isinstance(max_minima, int) or max_minima < 1:
         raise ValueError(f"spline_minima: max_minima: must be a positive int, got {max_minima!r}")
     c, x, length = spline
@@ -150,7 +161,9 @@ def spline_minima(
         return alive, kept
 
     alive0 = jnp.ones((n_cand,), bool)
-    _, kept = jax.lax.fori_loop(0, n_cand, body, (alive0, jnp.zeros((n_cand,), bool)))
+    # Traced trip count: only the real candidates are visited (invalid ones sort last).
+    n_live = jnp.sum(cand_ok)
+    _, kept = jax.lax.fori_loop(0, n_live, body, (alive0, jnp.zeros((n_cand,), bool)))
 
     (sel,) = jnp.nonzero(kept, size=max_minima, fill_value=0)
     n_kept = jnp.sum(kept)
