@@ -337,6 +337,9 @@ def drive(args: argparse.Namespace) -> dict[str, Any]:
     limit = args.rpm
     report["max_200_in_60s"] = max_window_count(ok_times)
     report["max_arrivals_in_60s"] = max_window_count(all_times)
+    # Attempts a provider would count: all but the refused ones (injected or genuine 429s).
+    admitted = [r["t"] for r in log if r.get("fault") not in ("429", "ratelimit")]
+    report["max_admitted_arrivals_in_60s"] = max_window_count(admitted)
     report["limit_refusals_429"] = sum(1 for r in log if r.get("fault") == "ratelimit")
     report["window_over_limit_pct"] = round(100.0 * (report["max_200_in_60s"] / limit - 1.0), 2)
 
