@@ -33,7 +33,7 @@ def test_fingers_closed_on_box_is_contact_and_a_gap_is_not(size, object_index) -
         apart = seen(draw_hand_scene(gap, width=w, height=h, object_index=object_index, seed=2))
         assert not apart.in_contact, gap
     # Nearer is closer to contact: the localizer's fallback ranks tiles by this.
-    near = seen(draw_hand_scene(5, width=w, height=h, object_index=object_index, seed=3))
+    near = seen(draw_hand_scene(8, width=w, height=h, object_index=object_index, seed=3))
     far = seen(draw_hand_scene(30, width=w, height=h, object_index=object_index, seed=3))
     assert far.score < near.score < 0.5 <= touching.score
 
@@ -124,10 +124,18 @@ def test_agrees_with_ground_truth_on_synthetic_frames() -> None:
     for index in (0, 1):
         clip, gt = synth.generate_clip("desktil", index, 0)
         alias = _aliasing(gt.masks, gt.in_contact)
-        for t in np.nonzero(~alias)[0]:
+        good = np.nonzero(~alias)[0]
+        for t in good:
             state = judge_contact(decode_data_url(encode_data_url(clip.rgb[t])))
             agree += state.in_contact == bool(gt.in_contact[t])
             frames += 1
+        # The same frames as tiles of 2 x 2 grids, cut where the layout line says.
+        for start in range(0, len(good) - 3, 4):
+            ts = good[start : start + 4]
+            grid = decode_data_url(encode_data_url(compose_grid([clip.rgb[t] for t in ts], 2, 2)))
+            for t, tile in zip(ts, split_grid(grid, 2, 2), strict=True):
+                agree += judge_contact(tile).in_contact == bool(gt.in_contact[t])
+                frames += 1
         assert gt.in_contact[~alias].any() and not gt.in_contact[~alias].all()
     assert frames >= 20
     assert agree / frames >= 0.9

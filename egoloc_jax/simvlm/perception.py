@@ -63,6 +63,7 @@ class PerceptionParams:
     object_val_min: float = 0.16
     object_hue_tolerance: float = 22.0
     touch_radius_px: float = 3.0
+    min_touch_radius_px: float = 2.0
     open_radius_px: float = 1.5
     min_skin_fraction: float = 0.0015
     min_object_fraction: float = 0.0008
@@ -192,7 +193,9 @@ def judge_contact(image_bgr: np.ndarray, params: PerceptionParams | None = None)
     hand_visible = bool(skin.any())
 
     min_obj = max(12, round(p.min_object_fraction * area))
-    touch_kernel = _disk(max(1.0, p.touch_radius_px * scale))
+    # JPEG leaves a band of one or two unclassified pixels where skin meets an object, whatever
+    # the scale, so the reach is never under the band's width.
+    touch_kernel = _disk(max(p.min_touch_radius_px, p.touch_radius_px * scale))
     skin_near = cv2.dilate(skin.astype(np.uint8), touch_kernel).astype(bool)
     erode_kernel = np.ones((3, 3), np.uint8)
 
