@@ -1,0 +1,163 @@
+"""Camera egomotion of a depth clip: frame-to-keyframe ICP chained to frame 0 in one lax.scan.
+
+Each frame t is registered against the current keyframe (not against frame t-1), starting from a
+constant-velocity prediction, so that error accumulates once per keyframe rather than once per
+frame. A frame becomes the new keyframe every `keyframe_every` frames, or sooner when its overlap
+with the keyframe (inlier ratio) drops, or when its registration failed. A failed pair keeps the
+prediction and is counted in the clip status; nothing raises inside jit.
+
+poses[t] maps frame t's camera coordinates into frame 0's (DESIGN.md section 3); poses[0] = I.
+Frames at or past the clip's valid length hold the last valid pose.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from egoloc_jax.kernels.icp import IcpConfig, IcpStatus, prepare_frame, register
+from egoloc_jax.kernels.se3 import compose, invert, orthonormalize
+from jaxtyping import Array, Bool, Float, Int
+
+__all__ = [
+    "ClipStatus",
+    "EgomotionConfig",
+    "EgomotionResult",
+    "egomotion_batch",
+    "egomotion_clip",
+]
+
+
+@dataclass(frozen=True)
+class EgomotionConfig:
+    """Static settings of the egomotion scan (hashable: a static jit argument)."""
+
+    icp: IcpConfig = field(default_factory=IcpConfig)
+    keyframe_every: int = 10
+    keyframe_min_inlier_ratio: float = 0.6
+    constant_velocity: bool = True
+    max_failed_ratio: float = 0.2
+
+    def __post_init__(self) -> None:
+        if int(self.keyframe_every) < 1:
+            raise ValueError("EgomotionConfig.keyframe_every: must be at least 1")
+
+
+class ClipStatus(NamedTuple):
+    """Outcome of one clip: ok unless more than max_failed_ratio of its pairs failed."""
+
+    ok: Bool[Array, ...]
+    num_pairs: Int[Array, ...]
+    num_failed: Int[Array, ...]
+    num_keyframes: Int[Array, ...]
+    mean_rms: Float[Array, ...]
+
+
+class EgomotionResult(NamedTuple):
+    """poses [T, 4, 4]; pair_status[t] describes frame t's registration (t = 0 is not a pair);
+    keyframe[t] is the frame that t was registered against (-1 for frame 0 and padding)."""
+
+    poses: Float[Array, "T 4 4"]
+    pair_status: IcpStatus
+    keyframe: Int[Array, " T"]
+    status: ClipStatus
+
+
+def egomotion_clip(
+    depth: Float[Array, "T H W"],
+    intrinsics: Float[Array, 4],
+    length: Int[Array, ""] | int | None = None,
+    exclude: Bool[Array, "T H W"] | None = None,
+    *,
+    config: EgomotionConfig = EgomotionConfig(),
+) -> EgomotionResult:
+    """Poses of one clip's depth stack (padded to a bucket; `length` frames are real)."""
+    num_frames = depth.shape[0]
+    dtype = depth.dtype
+    intr = jnp.asarray(intrinsics, dtype)
+    length = jnp.asarray(num_frames if length is None else length, jnp.int32)
+    if exclude is None:
+        exclude = jnp.zeros(depth.shape, bool)
+    cfg = config.icp
+    eye = jnp.eye(4, dtype=dtype)
+    first = prepare_frame(depth[0], intr, exclude[0], config=cfg)
+
+    def step(carry, xs):
+        kf, kf_pose, kf_idx, prev_pose, vel, since = carry
+        d, ex, t = xs
+        frame = prepare_frame(d, intr, ex, config=cfg)
+        pred = compose(prev_pose, vel) if config.constant_velocity else prev_pose
+        t_kf, st = register(frame, kf, intr, compose(invert(kf_pose), pred), config=cfg)
+        live = t < length
+        pose = jnp.where(live, orthonormalize(compose(kf_pose, t_kf)), prev_pose)
+        # After a failure the velocity is unknown: predict no motion rather than repeat a guess.
+        new_vel = jnp.where(live & ~st.failed, compose(invert(prev_pose), pose), eye)
+        new_vel = jnp.where(live, new_vel, vel)
+        switch = live & (
+            (since + 1 >= config.keyframe_every)
+            | (st.inlier_ratio < config.keyframe_min_inlier_ratio)
+            | st.failed
+        )
+        kf = jax.tree.map(lambda a, b: jnp.where(switch, a, b), frame, kf)
+        kf_pose = jnp.where(switch, pose, kf_pose)
+        out_kf = jnp.where(live, kf_idx, -1)
+        kf_idx = jnp.where(switch, t, kf_idx)
+        since = jnp.where(switch, 0, since + live.astype(jnp.int32))
+        st = st._replace(
+            valid=live,
+            failed=st.failed & live,
+            converged=st.converged & live,
+            num_inliers=jnp.where(live, st.num_inliers, 0),
+        )
+        return (kf, kf_pose, kf_idx, pose, new_vel, since), (pose, st, out_kf, switch)
+
+    carry0 = (first, eye, jnp.zeros((), jnp.int32), eye, eye, jnp.zeros((), jnp.int32))
+    ts = jnp.arange(1, num_frames, dtype=jnp.int32)
+    _, (poses, st, kf_of, switched) = jax.lax.scan(step, carry0, (depth[1:], exclude[1:], ts))
+
+    def with_first(first_val, rest):
+        return jnp.concatenate([jnp.asarray(first_val, rest.dtype)[None], rest], axis=0)
+
+    zero = jnp.zeros((), dtype)
+    st0 = IcpStatus(
+        valid=jnp.zeros((), bool),
+        failed=jnp.zeros((), bool),
+        converged=jnp.zeros((), bool),
+        num_inliers=jnp.zeros((), jnp.int32),
+        inlier_ratio=zero,
+        rms=zero,
+    )
+    pair_status = jax.tree.map(with_first, st0, st)
+    poses = jnp.concatenate([eye[None], poses], axis=0)
+    keyframe = with_first(-1, kf_of)
+    num_pairs = jnp.sum(pair_status.valid.astype(jnp.int32))
+    num_failed = jnp.sum(pair_status.failed.astype(jnp.int32))
+    good = pair_status.valid & ~pair_status.failed
+    mean_rms = jnp.sum(jnp.where(good, pair_status.rms, 0.0)) / jnp.maximum(jnp.sum(good), 1)
+    status = ClipStatus(
+        ok=num_failed <= config.max_failed_ratio * jnp.maximum(num_pairs, 1),
+        num_pairs=num_pairs,
+        num_failed=num_failed,
+        num_keyframes=1 + jnp.sum(switched.astype(jnp.int32)),
+        mean_rms=mean_rms.astype(dtype),
+    )
+    return EgomotionResult(poses, pair_status, keyframe, status)
+
+
+def egomotion_batch(
+    depth: Float[Array, "B T H W"],
+    intrinsics: Float[Array, "B 4"],
+    lengths: Int[Array, " B"],
+    exclude: Bool[Array, "B T H W"] | None = None,
+    *,
+    config: EgomotionConfig = EgomotionConfig(),
+) -> EgomotionResult:
+    """`egomotion_clip` vmapped over a bucket of clips. Jit at the call site, e.g.
+    `jax.jit(egomotion_batch, static_argnames="config")`."""
+    if exclude is None:
+        exclude = jnp.zeros(depth.shape, bool)
+    return jax.vmap(lambda d, k, n, e: egomotion_clip(d, k, n, e, config=config))(
+        depth, intrinsics, lengths, exclude
+    )

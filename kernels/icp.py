@@ -1,0 +1,315 @@
+"""Projective point-to-plane ICP between two depth frames, coarse to fine, with a status per pair.
+
+Convention: the source is frame t, the target is frame t-1 (or a keyframe), and the result T_rel maps
+source camera coordinates into target camera coordinates: p_target = T_rel @ p_source.
+
+Data association is projective: a source grid point, moved by the current estimate, is projected
+into the target image and paired with the target grid cell it lands in (point and normal). The
+point-to-plane metric forgives the up-to-half-a-cell offset along the surface. Each Gauss-Newton step
+solves damped 6x6 normal equations of a left increment T <- exp(xi) T, with Huber weights on the
+residual and rejection by distance and normal angle. Iteration counts are static (lax.fori_loop), so
+the kernel never retraces per pair; trouble is returned in `IcpStatus`, never raised.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from egoloc_jax.kernels.normals import backproject_grid, grid_normals, grid_offset
+from egoloc_jax.kernels.se3 import orthonormalize, se3_exp
+from jaxtyping import Array, Bool, Float, Int
+
+__all__ = [
+    "FrameMaps",
+    "IcpConfig",
+    "IcpStatus",
+    "icp_batch",
+    "icp_pair",
+    "prepare_frame",
+    "register",
+]
+
+
+@dataclass(frozen=True)
+class IcpConfig:
+    """Static ICP settings (hashable: pass as a static keyword argument to jit).
+
+    levels: (stride, iterations, max_dist_m) from coarse to fine. Distances are the rejection radius
+    of a pair of points at that level: wide at the coarse level to catch the motion, tight at the fine
+    one to keep outliers out.
+    """
+
+    levels: tuple[tuple[int, int, float], ...] = ((8, 4, 0.10), (4, 4, 0.03))
+    max_angle_deg: float = 30.0
+    huber_delta_m: float = 0.01
+    max_jump_rel: float = 0.1
+    damping: float = 1e-6
+    min_inliers: int = 60
+    converge_trans_m: float = 1e-4
+    converge_rot_rad: float = 1e-4
+
+    def __post_init__(self) -> None:
+        if not self.levels:
+            raise ValueError("IcpConfig.levels: at least one level is needed")
+        for stride, iters, dist in self.levels:
+            if int(stride) < 1 or int(iters) < 1 or not dist > 0:
+                raise ValueError(f"IcpConfig.levels: bad level {(stride, iters, dist)}")
+
+
+class IcpStatus(NamedTuple):
+    """Per-pair outcome, measured at the last Gauss-Newton step of the finest level.
+
+    valid: the pair was real input (False for padding). failed: too few inliers or a singular
+    system, in which case the returned pose is the initial guess. converged: the last update was
+    below the convergence thresholds. inlier_ratio: inliers over valid source points.
+    rms: root-mean-square point-to-plane residual of the inliers, metres.
+    """
+
+    valid: Bool[Array, ...]
+    failed: Bool[Array, ...]
+    converged: Bool[Array, ...]
+    num_inliers: Int[Array, ...]
+    inlier_ratio: Float[Array, ...]
+    rms: Float[Array, ...]
+
+
+class FrameMaps(NamedTuple):
+    """A frame prepared for registration: its masked full-resolution depth (where target points are
+    read, so that association adds no sampling offset), and one (points, normals, valid) triple per
+    level of the grid."""
+
+    depth: Float[Array, "H W"]
+    points: tuple[Float[Array, "3 h w"], ...]
+    normals: tuple[Float[Array, "3 h w"], ...]
+    valid: tuple[Bool[Array, "h w"], ...]
+
+
+def prepare_frame(
+    depth: Float[Array, "H W"],
+    intrinsics: Float[Array, 4],
+    exclude: Bool[Array, "H W"] | None = None,
+    *,
+    config: IcpConfig = IcpConfig(),
+) -> FrameMaps:
+    """Vertex and normal maps of one frame at every level; excluded pixels count as no reading."""
+    if exclude is not None:
+        depth = jnp.where(exclude, jnp.zeros_like(depth), depth)
+    pts, nrm, val = [], [], []
+    for stride, _, _ in config.levels:
+        p, v = backproject_grid(depth, intrinsics, stride=stride)
+        n, nv = grid_normals(p, v, max_jump_rel=config.max_jump_rel)
+        pts.append(p)
+        nrm.append(n)
+        val.append(nv)
+    z = jnp.where(jnp.isfinite(depth) & (depth > 0), depth, jnp.zeros_like(depth))
+    return FrameMaps(z, tuple(pts), tuple(nrm), tuple(val))
+
+
+class _Stats(NamedTuple):
+    update_t: Array
+    update_r: Array
+    count: Array
+    sum_r2: Array
+    ok: Array
+
+
+def _level(
+    t_init: Float[Array, "4 4"],
+    src_p: Float[Array, "3 h w"],
+    src_n: Float[Array, "3 h w"],
+    src_v: Bool[Array, "h w"],
+    tgt_depth: Float[Array, "H W"],
+    tgt_n: Float[Array, "3 h w"],
+    tgt_v: Bool[Array, "h w"],
+    intrinsics: Float[Array, 4],
+    *,
+    stride: int,
+    iterations: int,
+    max_dist: float,
+    config: IcpConfig,
+) -> tuple[Float[Array, "4 4"], _Stats]:
+    dtype = src_p.dtype
+    h, w = tgt_v.shape
+    big_h, big_w = tgt_depth.shape
+    off = grid_offset(stride)
+    px, py, pz = (src_p[k].reshape(-1) for k in range(3))
+    nsx, nsy, nsz = (src_n[k].reshape(-1) for k in range(3))
+    sv = src_v.reshape(-1)
+    # The target point comes from the full-resolution pixel, its normal from the nearest grid
+    # cell: one row gather fetches the cell's normal and validity together.
+    tgt_rows = jnp.concatenate([tgt_n.reshape(3, -1), tgt_v.reshape(1, -1).astype(dtype)], axis=0).T
+    tgt_z = tgt_depth.reshape(-1)
+    fx, fy, cx, cy = intrinsics[0], intrinsics[1], intrinsics[2], intrinsics[3]
+    cos_max = math.cos(math.radians(config.max_angle_deg))
+    delta = config.huber_delta_m
+    eps = jnp.finfo(dtype).eps
+
+    def step(_: int, carry: tuple[Array, _Stats]) -> tuple[Array, _Stats]:
+        t_cur, _stats = carry
+        r = t_cur[:3, :3]
+        tr = t_cur[:3, 3]
+        qx = r[0, 0] * px + r[0, 1] * py + r[0, 2] * pz + tr[0]
+        qy = r[1, 0] * px + r[1, 1] * py + r[1, 2] * pz + tr[1]
+        qz = r[2, 0] * px + r[2, 1] * py + r[2, 2] * pz + tr[2]
+        front = qz > eps
+        inv_z = 1.0 / jnp.where(front, qz, 1.0)
+        pu = jnp.round(fx * qx * inv_z + cx)
+        pv = jnp.round(fy * qy * inv_z + cy)
+        inside = front & (pu >= 0) & (pu <= big_w - 1) & (pv >= 0) & (pv <= big_h - 1)
+        pix = jnp.where(inside, pv * big_w + pu, 0).astype(jnp.int32)
+        col = jnp.clip(jnp.round((pu - off) / stride), 0, w - 1)
+        row = jnp.clip(jnp.round((pv - off) / stride), 0, h - 1)
+        cell = jnp.where(inside, row * w + col, 0).astype(jnp.int32)
+        g = jnp.take(tgt_rows, cell, axis=0, mode="clip")
+        nx, ny, nz, tv = (g[:, k] for k in range(4))
+        sz = jnp.take(tgt_z, pix, mode="clip")
+        sx = (pu - cx) / fx * sz
+        sy = (pv - cy) / fy * sz
+        tv = jnp.where(sz > 0, tv, 0.0)
+        dx, dy, dz = qx - sx, qy - sy, qz - sz
+        res = nx * dx + ny * dy + nz * dz
+        dist2 = dx * dx + dy * dy + dz * dz
+        rnx = r[0, 0] * nsx + r[0, 1] * nsy + r[0, 2] * nsz
+        rny = r[1, 0] * nsx + r[1, 1] * nsy + r[1, 2] * nsz
+        rnz = r[2, 0] * nsx + r[2, 1] * nsy + r[2, 2] * nsz
+        compat = rnx * nx + rny * ny + rnz * nz >= cos_max
+        mask = sv & inside & (tv > 0.5) & (dist2 <= max_dist * max_dist) & compat
+        absr = jnp.abs(res)
+        wt = jnp.where(mask, jnp.where(absr <= delta, 1.0, delta / jnp.maximum(absr, eps)), 0.0)
+        wt = wt.astype(dtype)
+        # Jacobian of the residual w.r.t. a left increment (v, w): [n, q x n].
+        jac = jnp.stack([nx, ny, nz, qy * nz - qz * ny, qz * nx - qx * nz, qx * ny - qy * nx])
+        jw = jac * wt[None]
+        a = jw @ jac.T
+        b = jw @ res
+        count = jnp.sum(mask.astype(jnp.int32))
+        lam = config.damping * (jnp.trace(a) / 6.0) + eps
+        xi = -jnp.linalg.solve(a + lam * jnp.eye(6, dtype=dtype), b)
+        ok = (count >= config.min_inliers) & jnp.all(jnp.isfinite(xi))
+        xi = jnp.where(ok, xi, jnp.zeros_like(xi))
+        t_new = se3_exp(xi) @ t_cur
+        stats = _Stats(
+            update_t=jnp.linalg.norm(xi[:3]),
+            update_r=jnp.linalg.norm(xi[3:]),
+            count=count,
+            sum_r2=jnp.sum(jnp.where(mask, res * res, 0.0)),
+            ok=ok,
+        )
+        return t_new, stats
+
+    zero = jnp.zeros((), dtype)
+    init_stats = _Stats(zero, zero, jnp.zeros((), jnp.int32), zero, jnp.zeros((), bool))
+    return jax.lax.fori_loop(0, iterations, step, (t_init, init_stats))
+
+
+def register(
+    source: FrameMaps,
+    target: FrameMaps,
+    intrinsics: Float[Array, 4],
+    init: Float[Array, "4 4"] | None = None,
+    *,
+    config: IcpConfig = IcpConfig(),
+) -> tuple[Float[Array, "4 4"], IcpStatus]:
+    """T_rel (source camera -> target camera) of two prepared frames, and its status."""
+    dtype = source.points[0].dtype
+    t0 = jnp.eye(4, dtype=dtype) if init is None else orthonormalize(init.astype(dtype))
+    t_cur = t0
+    stats = None
+    for li, (stride, iters, max_dist) in enumerate(config.levels):
+        t_cur, stats = _level(
+            t_cur,
+            source.points[li],
+            source.normals[li],
+            source.valid[li],
+            target.depth,
+            target.normals[li],
+            target.valid[li],
+            intrinsics.astype(dtype),
+            stride=stride,
+            iterations=iters,
+            max_dist=max_dist,
+            config=config,
+        )
+    assert stats is not None  # levels is non-empty by IcpConfig's check
+    failed = ~stats.ok
+    t_out = jnp.where(failed, t0, orthonormalize(t_cur))
+    n_src = jnp.sum(source.valid[-1].astype(jnp.int32))
+    status = IcpStatus(
+        valid=jnp.ones((), bool),
+        failed=failed,
+        converged=(~failed)
+        & (stats.update_t < config.converge_trans_m)
+        & (stats.update_r < config.converge_rot_rad),
+        num_inliers=stats.count,
+        inlier_ratio=(stats.count / jnp.maximum(n_src, 1)).astype(dtype),
+        rms=jnp.sqrt(stats.sum_r2 / jnp.maximum(stats.count, 1)).astype(dtype),
+    )
+    return t_out, status
+
+
+def icp_pair(
+    source_depth: Float[Array, "H W"],
+    target_depth: Float[Array, "H W"],
+    intrinsics: Float[Array, 4],
+    init: Float[Array, "4 4"] | None = None,
+    source_exclude: Bool[Array, "H W"] | None = None,
+    target_exclude: Bool[Array, "H W"] | None = None,
+    *,
+    config: IcpConfig = IcpConfig(),
+) -> tuple[Float[Array, "4 4"], IcpStatus]:
+    """Register frame t (source) onto frame t-1 (target): T_rel maps t's camera into t-1's.
+
+    Depths in metres (0 = no reading), intrinsics (fx, fy, cx, cy); exclude masks are True where a
+    pixel must not take part (the hand). The result's dtype follows the source depth.
+    """
+    dtype = source_depth.dtype
+    intr = jnp.asarray(intrinsics, dtype)
+    src = prepare_frame(source_depth, intr, source_exclude, config=config)
+    tgt = prepare_frame(target_depth.astype(dtype), intr, target_exclude, config=config)
+    return register(src, tgt, intr, init, config=config)
+
+
+def icp_batch(
+    source_depth: Float[Array, "B H W"],
+    target_depth: Float[Array, "B H W"],
+    intrinsics: Float[Array, "B 4"],
+    pair_mask: Bool[Array, " B"] | None = None,
+    init: Float[Array, "B 4 4"] | None = None,
+    source_exclude: Bool[Array, "B H W"] | None = None,
+    target_exclude: Bool[Array, "B H W"] | None = None,
+    *,
+    config: IcpConfig = IcpConfig(),
+) -> tuple[Float[Array, "B 4 4"], IcpStatus]:
+    """`icp_pair` over a batch of pairs (from any clips); padded pairs (mask False) give the identity.
+
+    Jit at the call site, e.g. `jax.jit(icp_batch, static_argnames="config")`.
+    """
+    b, hh, ww = source_depth.shape
+    dtype = source_depth.dtype
+    if pair_mask is None:
+        pair_mask = jnp.ones((b,), bool)
+    if init is None:
+        init = jnp.broadcast_to(jnp.eye(4, dtype=dtype), (b, 4, 4))
+    if source_exclude is None:
+        source_exclude = jnp.zeros((b, hh, ww), bool)
+    if target_exclude is None:
+        target_exclude = jnp.zeros((b, hh, ww), bool)
+
+    def one(sd, td, k, m, t0, se, te):
+        t_rel, st = icp_pair(sd, td, k, t0, se, te, config=config)
+        eye = jnp.eye(4, dtype=dtype)
+        st = st._replace(
+            valid=m,
+            failed=st.failed & m,
+            converged=st.converged & m,
+            num_inliers=st.num_inliers * m,
+        )
+        return jnp.where(m, t_rel, eye), st
+
+    return jax.vmap(one)(
+        source_depth, target_depth, intrinsics, pair_mask, init, source_exclude, target_exclude
+    )
