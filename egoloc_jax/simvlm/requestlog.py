@@ -4,8 +4,8 @@
 A line holds: `t` (Unix time the request arrived), `t_done` (when it was answered), `hash` (sha256 of
 the canonical request body; headers such as Authorization are never read into it), `attempt` (how
 many times the server has seen this hash, from 1), `role`, `status` (null for a dropped
-connection), `fault` (null, "5xx", "429", "drop", "malformed", "slow", or "ratelimit" for a genuine
-limit refusal), `answered` (a valid answer was delivered), and the tokens billed.
+connection), `fault` (null, "5xx", "429", "drop", "malformed", "slow", "ratelimit" for a genuine
+limit refusal, "client_gone" when the client left before the answer, "internal" for a simulator bug), `answered` (a valid answer was delivered), and the tokens billed.
 """
 
 from __future__ import annotations

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 import math
 import threading
 import time
@@ -33,6 +34,8 @@ from egoloc_jax.simvlm.requestlog import RequestLog
 from egoloc_jax.simvlm.usage import completion_tokens, prompt_tokens
 
 __all__ = ["FAULTS", "BackgroundSimVLM", "ServerStats", "SimVLMServer"]
+
+log = logging.getLogger("egoloc_jax.simvlm")
 
 # Order of the bands on one uniform draw, so the faults are exclusive and hit their rates exactly.
 FAULTS = ("429", "5xx", "drop", "malformed", "slow")
@@ -208,6 +211,12 @@ class SimVLMServer:
                 _error_body(str(exc), "invalid_request_error", param=exc.field),
                 self.limiter.peek(),
                 None,
+            )
+        except Exception:  # a bug of ours: logged, answered 500, and still one log line
+            log.exception("simulated VLM: judging request %s failed", key[:16])
+            msg = "The simulated VLM failed while judging this request."
+            return self._respond(
+                rec, 500, _error_body(msg, "server_error"), self.limiter.peek(), "internal"
             )
         content = judgement.content()
         usage = _usage(parsed.texts, parsed.images, judgement, parsed.message_count, content)
