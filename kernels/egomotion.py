@@ -67,7 +67,7 @@ class EgomotionResult(NamedTuple):
 
 def egomotion_clip(
     depth: Float[Array, "T H W"],
-    intrinsics: Float[Array, 4],
+    intrinsics: Float[Array, " 4"],
     length: Int[Array, ""] | int | None = None,
     exclude: Bool[Array, "T H W"] | None = None,
     *,

@@ -90,7 +90,7 @@ class FrameMaps(NamedTuple):
 
 def prepare_frame(
     depth: Float[Array, "H W"],
-    intrinsics: Float[Array, 4],
+    intrinsics: Float[Array, " 4"],
     exclude: Bool[Array, "H W"] | None = None,
     *,
     config: IcpConfig = IcpConfig(),
@@ -125,7 +125,7 @@ def _level(
     tgt_depth: Float[Array, "H W"],
     tgt_n: Float[Array, "3 h w"],
     tgt_v: Bool[Array, "h w"],
-    intrinsics: Float[Array, 4],
+    intrinsics: Float[Array, " 4"],
     *,
     stride: int,
     iterations: int,
@@ -209,7 +209,7 @@ def _level(
 def register(
     source: FrameMaps,
     target: FrameMaps,
-    intrinsics: Float[Array, 4],
+    intrinsics: Float[Array, " 4"],
     init: Float[Array, "4 4"] | None = None,
     *,
     config: IcpConfig = IcpConfig(),
@@ -254,7 +254,7 @@ def register(
 def icp_pair(
     source_depth: Float[Array, "H W"],
     target_depth: Float[Array, "H W"],
-    intrinsics: Float[Array, 4],
+    intrinsics: Float[Array, " 4"],
     init: Float[Array, "4 4"] | None = None,
     source_exclude: Bool[Array, "H W"] | None = None,
     target_exclude: Bool[Array, "H W"] | None = None,

@@ -25,7 +25,7 @@ def grid_shape(height: int, width: int, stride: int) -> tuple[int, int]:
 
 
 def backproject_grid(
-    depth: Float[Array, "H W"], intrinsics: Float[Array, 4], *, stride: int
+    depth: Float[Array, "H W"], intrinsics: Float[Array, " 4"], *, stride: int
 ) -> tuple[Float[Array, "3 h w"], Bool[Array, "h w"]]:
     """Camera-frame points of the grid pixels, and where the depth is a reading (> 0, finite).
 

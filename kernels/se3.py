@@ -33,7 +33,7 @@ def _small_angle_tol(dtype: jnp.dtype) -> float:
     return float(jnp.finfo(dtype).eps) ** 0.5
 
 
-def hat(w: Float[Array, 3]) -> Float[Array, "3 3"]:
+def hat(w: Float[Array, " 3"]) -> Float[Array, "3 3"]:
     """Skew-symmetric matrix with hat(w) @ x == cross(w, x)."""
     z = jnp.zeros_like(w[0])
     return jnp.stack(
@@ -45,7 +45,7 @@ def hat(w: Float[Array, 3]) -> Float[Array, "3 3"]:
     )
 
 
-def vee(m: Float[Array, "3 3"]) -> Float[Array, 3]:
+def vee(m: Float[Array, "3 3"]) -> Float[Array, " 3"]:
     """Inverse of hat on the skew part of m."""
     return 0.5 * jnp.stack([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]])
 
@@ -62,7 +62,7 @@ def _exp_coeffs(theta2: Float[Array, ""]) -> tuple[Array, Array, Array]:
     return a, b, cc
 
 
-def so3_exp(w: Float[Array, 3]) -> Float[Array, "3 3"]:
+def so3_exp(w: Float[Array, " 3"]) -> Float[Array, "3 3"]:
     """Rotation matrix of the rotation vector w (Rodrigues)."""
     theta2 = jnp.sum(w * w)
     a, b, _ = _exp_coeffs(theta2)
@@ -70,7 +70,7 @@ def so3_exp(w: Float[Array, 3]) -> Float[Array, "3 3"]:
     return jnp.eye(3, dtype=w.dtype) + a * k + b * (k @ k)
 
 
-def matrix_to_quaternion(r: Float[Array, "3 3"]) -> Float[Array, 4]:
+def matrix_to_quaternion(r: Float[Array, "3 3"]) -> Float[Array, " 4"]:
     """Unit quaternion (w, x, y, z) with w >= 0, by Shepperd's method (stable for every angle)."""
     tr = r[0, 0] + r[1, 1] + r[2, 2]
     # Four candidate formulas, each well-conditioned when its own pivot is the largest.
@@ -94,7 +94,7 @@ def matrix_to_quaternion(r: Float[Array, "3 3"]) -> Float[Array, 4]:
     return jnp.where(q[0] < 0, -q, q)
 
 
-def quaternion_to_matrix(q: Float[Array, 4]) -> Float[Array, "3 3"]:
+def quaternion_to_matrix(q: Float[Array, " 4"]) -> Float[Array, "3 3"]:
     """Rotation matrix of a quaternion (w, x, y, z); normalises q first."""
     q = q / jnp.linalg.norm(q)
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -116,7 +116,7 @@ def orthonormalize(t: Float[Array, "4 4"]) -> Float[Array, "4 4"]:
     return _assemble(quaternion_to_matrix(matrix_to_quaternion(t[:3, :3])), t[:3, 3])
 
 
-def so3_log(r: Float[Array, "3 3"]) -> Float[Array, 3]:
+def so3_log(r: Float[Array, "3 3"]) -> Float[Array, " 3"]:
     """Rotation vector of a rotation matrix, angle in [0, pi]."""
     q = matrix_to_quaternion(r)
     qw, qv = q[0], q[1:]
@@ -133,7 +133,7 @@ def so3_log(r: Float[Array, "3 3"]) -> Float[Array, 3]:
     return scale * qv
 
 
-def se3_exp(xi: Float[Array, 6]) -> Float[Array, "4 4"]:
+def se3_exp(xi: Float[Array, " 6"]) -> Float[Array, "4 4"]:
     """4x4 transform of a tangent (v, w)."""
     v, w = xi[:3], xi[3:]
     theta2 = jnp.sum(w * w)
@@ -146,7 +146,7 @@ def se3_exp(xi: Float[Array, 6]) -> Float[Array, "4 4"]:
     return _assemble(rot, left_jac @ v)
 
 
-def se3_log(t: Float[Array, "4 4"]) -> Float[Array, 6]:
+def se3_log(t: Float[Array, "4 4"]) -> Float[Array, " 6"]:
     """Tangent (v, w) of a 4x4 rigid transform."""
     rot, trans = t[:3, :3], t[:3, 3]
     w = so3_log(rot)
@@ -165,7 +165,7 @@ def se3_log(t: Float[Array, "4 4"]) -> Float[Array, 6]:
     return jnp.concatenate([inv_left_jac @ trans, w])
 
 
-def _assemble(rot: Float[Array, "3 3"], trans: Float[Array, 3]) -> Float[Array, "4 4"]:
+def _assemble(rot: Float[Array, "3 3"], trans: Float[Array, " 3"]) -> Float[Array, "4 4"]:
     top = jnp.concatenate([rot, trans[:, None]], axis=1)
     bottom = jnp.concatenate([jnp.zeros((1, 3), rot.dtype), jnp.ones((1, 1), rot.dtype)], axis=1)
     return jnp.concatenate([top, bottom], axis=0)
