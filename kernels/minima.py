@@ -11,7 +11,8 @@ Two filters keep noise from breeding minima:
 - ``min_prominence`` (unit-free): the rise from a minimum to the *higher* of its nearest maxima on
   either side (a clip end stands in for a missing maximum) must be at least
   ``min_prominence * scale``. ``scale`` defaults to the spread of the valid knot values (95th minus
-  5th percentile), so the same curve in m/s or mm/s keeps the same minima. Taking the higher side
+  5th percentile, floored at 1e-3 of their magnitude so a flat curve's rounding noise does not
+  count), so the same curve in m/s or mm/s keeps the same minima. Taking the higher side
   keeps the first and last minimum of a slow plateau (the hand comes to rest, later sets off)
   while dropping the noise wiggles inside it.
 - ``min_separation`` (knot units, frames in the dynamics): minima closer than this are merged
@@ -28,7 +29,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 from egoloc_jax.kernels._types import Array, Bool, Float
-from egoloc_jax.kernels.spline import CubicSplineCoef, spline_eval
+from egoloc_jax.kernels.spline import CubicSplineCoef
 
 __all__ = ["Minima", "batched_spline_minima", "segment_extrema", "spline_minima"]
 
@@ -41,6 +42,20 @@ class Minima(NamedTuple):
     prominence: Float[Array, " M"]
     mask: Bool[Array, " M"]
     overflow: Bool[Array, ""]
+
+
+def _poly(c: Float[Array, "4 S"], s: Float[Array, " S"]) -> Float[Array, " S"]:
+    """Each segment's own polynomial at local offset ``s`` (no segment search needed)."""
+    return ((c[0] * s + c[1]) * s + c[2]) * s + c[3]
+
+
+def _knot_values(spline: CubicSplineCoef) -> Float[Array, " T"]:
+    """Spline values at the knots: ``c[3]``, and the last segment's end for knot ``L - 1``."""
+    c, x, length = spline
+    last_seg = jnp.maximum(length - 2, 0)
+    end = _poly(c[:, last_seg][:, None], (x[jnp.maximum(length - 1, 0)] - x[last_seg])[None])[0]
+    y = jnp.concatenate([c[3], jnp.zeros((1,), c.dtype)])
+    return jnp.where(jnp.arange(x.shape[0]) == length - 1, jnp.where(length == 1, c[3, 0], end), y)
 
 
 def segment_extrema(
@@ -84,7 +99,7 @@ def segment_extrema(
 def _knot_scale(spline: CubicSplineCoef) -> Float[Array, ""]:
     """95th minus 5th percentile (linear interpolation, as numpy) of the valid knot values."""
     _, x, length = spline
-    y = spline_eval(spline, x)
+    y = _knot_values(spline)
     valid = jnp.arange(x.shape[0]) < length
     ys = jnp.sort(jnp.where(valid, y, jnp.inf))  # one sort serves both percentiles
     last = jnp.maximum(length - 1, 0).astype(y.dtype)
@@ -96,7 +111,9 @@ def _knot_scale(spline: CubicSplineCoef) -> Float[Array, ""]:
         w = pos - lo
         return ys[lo] * (1 - w) + ys[hi] * w
 
-    return pct(0.95) - pct(0.05)
+    hi, lo = pct(0.95), pct(0.05)
+    # A flat curve has no spread; its float rounding must not pass for prominence.
+    return jnp.maximum(hi - lo, 1e-3 * jnp.maximum(jnp.abs(hi), jnp.abs(lo)))
 
 
 def spline_minima(
@@ -117,8 +134,8 @@ def spline_minima(
     dtype = c.dtype
     n_seg = c.shape[1]
     t_min, ok_min, t_max, ok_max = segment_extrema(spline)
-    v_min = spline_eval(spline, t_min)
-    v_max = spline_eval(spline, t_max)
+    v_min = _poly(c, t_min - x[:-1])
+    v_max = _poly(c, t_max - x[:-1])
     seg = jnp.arange(n_seg)
 
     # Nearest maximum on each side: in the same segment if it lies on that side, else the last
@@ -130,7 +147,7 @@ def spline_minima(
     left = jnp.where(ok_max & (t_max < t_min), seg, prev_seg)
     right = jnp.where(ok_max & (t_max > t_min), seg, next_seg)
     y_start = c[3, 0]
-    y_end = spline_eval(spline, x[jnp.maximum(length - 1, 0)][None])[0]
+    y_end = _knot_values(spline)[jnp.maximum(length - 1, 0)]
     v_left = jnp.where(left >= 0, v_max[jnp.clip(left, 0, n_seg - 1)], y_start)
     v_right = jnp.where(right < n_seg, v_max[jnp.clip(right, 0, n_seg - 1)], y_end)
     prom = jnp.maximum(v_left, v_right) - v_min
@@ -149,21 +166,27 @@ def spline_minima(
     mean_dx = (x[jnp.maximum(length - 1, 0)] - x[0]) / jnp.maximum(length - 1, 1)
     # A root on a knot may show up in both neighbouring segments in floating point: merge those.
     sep = jnp.maximum(jnp.asarray(min_separation, dtype), 1e-4 * mean_dx)
-    order = jnp.argsort(cv)
+    # Greedy lowest-first merging, done in parallel rounds: a candidate is kept once no
+    # undecided lower neighbour (within ``sep``) remains, and kept ones remove their neighbours.
+    # This gives exactly the sequential greedy result, with matrix ops only (cheap to compile
+    # and to vmap; a sequential loop with scatters compiled several times slower).
+    idx = jnp.arange(n_cand)
+    adj = (jnp.abs(ct[:, None] - ct[None, :]) < sep) & (idx[:, None] != idx[None, :])
+    lower = (cv[None, :] < cv[:, None]) | (
+        (cv[None, :] == cv[:, None]) & (idx[None, :] < idx[:, None])
+    )
+    blocks = adj & lower
 
-    def body(k: int, state: tuple[Array, Array]) -> tuple[Array, Array]:
-        alive, kept = state
-        j = order[k]
-        take = alive[j] & cand_ok[j]
-        near = jnp.abs(ct - ct[j]) < sep
-        alive = jnp.where(take, alive & ~near, alive)
-        kept = kept.at[j].set(kept[j] | take)
-        return alive, kept
+    def cond(state: tuple[Array, Array]) -> Array:
+        return jnp.any(state[0])
 
-    alive0 = jnp.ones((n_cand,), bool)
-    # Traced trip count: only the real candidates are visited (invalid ones sort last).
-    n_live = jnp.sum(cand_ok)
-    _, kept = jax.lax.fori_loop(0, n_live, body, (alive0, jnp.zeros((n_cand,), bool)))
+    def body(state: tuple[Array, Array]) -> tuple[Array, Array]:
+        undecided, kept = state
+        newly = undecided & ~jnp.any(blocks & undecided[None, :], axis=1)
+        killed = jnp.any(adj & newly[None, :], axis=1)
+        return undecided & ~newly & ~killed, kept | newly
+
+    _, kept = jax.lax.while_loop(cond, body, (cand_ok, jnp.zeros((n_cand,), bool)))
 
     (sel,) = jnp.nonzero(kept, size=max_minima, fill_value=0)
     n_kept = jnp.sum(kept)
