@@ -108,12 +108,20 @@ def quaternion_to_matrix(q: Float[Array, " 4"]) -> Float[Array, "3 3"]:
 
 
 def orthonormalize(t: Float[Array, "4 4"]) -> Float[Array, "4 4"]:
-    """The rigid transform nearest (to first order) to a nearly rigid one.
+    """The rigid transform whose rotation is the nearest (polar factor) to t's 3x3 block.
 
     Chained float32 products drift off SO(3); `invert` assumes R^-1 = R^T, so an unprojected chain
-    feeds its own error back (a constant-velocity prediction doubles it each frame).
+    feeds its own error back (a constant-velocity prediction doubles it each frame). Newton's
+    iteration R <- (R + R^-T) / 2 converges quadratically; three steps take a 1% deviation to
+    round-off.
     """
-    return _assemble(quaternion_to_matrix(matrix_to_quaternion(t[:3, :3])), t[:3, 3])
+    m = t[:3, :3]
+    for _ in range(3):
+        c0, c1, c2 = m[:, 0], m[:, 1], m[:, 2]
+        cof = jnp.stack([jnp.cross(c1, c2), jnp.cross(c2, c0), jnp.cross(c0, c1)], axis=1)
+        det = jnp.dot(c0, jnp.cross(c1, c2))
+        m = 0.5 * (m + cof / det)
+    return _assemble(m, t[:3, 3])
 
 
 def so3_log(r: Float[Array, "3 3"]) -> Float[Array, " 3"]:
