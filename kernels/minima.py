@@ -11,7 +11,7 @@ Two filters keep noise from breeding minima:
 - ``min_prominence`` (unit-free): the rise from a minimum to the *higher* of its nearest maxima on
   either side (a clip end stands in for a missing maximum) must be at least
   ``min_prominence * scale``. ``scale`` defaults to the spread of the valid knot values (95th minus
-  5th percentile, floored at 1e-3 of their magnitude so a flat curve's rounding noise does not
+  5th percentile, numpy's ``inverted_cdf``, floored at 1e-3 of their magnitude so a flat curve's rounding noise does not
   count), so the same curve in m/s or mm/s keeps the same minima. Taking the higher side
   keeps the first and last minimum of a slow plateau (the hand comes to rest, later sets off)
   while dropping the noise wiggles inside it.
@@ -28,6 +28,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+from egoloc_jax.kernels._stats import masked_quantile
 from egoloc_jax.kernels._types import Array, Bool, Float
 from egoloc_jax.kernels.spline import CubicSplineCoef
 
@@ -97,21 +98,12 @@ def segment_extrema(
 
 
 def _knot_scale(spline: CubicSplineCoef) -> Float[Array, ""]:
-    """95th minus 5th percentile (linear interpolation, as numpy) of the valid knot values."""
+    """95th minus 5th percentile (numpy's ``inverted_cdf``) of the valid knot values."""
     _, x, length = spline
     y = _knot_values(spline)
     valid = jnp.arange(x.shape[0]) < length
-    ys = jnp.sort(jnp.where(valid, y, jnp.inf))  # one sort serves both percentiles
-    last = jnp.maximum(length - 1, 0).astype(y.dtype)
-
-    def pct(q: float) -> Array:
-        pos = q * last
-        lo = jnp.floor(pos).astype(jnp.int32)
-        hi = jnp.minimum(lo + 1, length - 1)
-        w = pos - lo
-        return ys[lo] * (1 - w) + ys[hi] * w
-
-    hi, lo = pct(0.95), pct(0.05)
+    hi = masked_quantile(y, valid, 0.95)
+    lo = masked_quantile(y, valid, 0.05)
     # A flat curve has no spread; its float rounding must not pass for prominence.
     return jnp.maximum(hi - lo, 1e-3 * jnp.maximum(jnp.abs(hi), jnp.abs(lo)))
 
@@ -158,7 +150,7 @@ def spline_minima(
     keep = ok_min & (prom >= jnp.asarray(min_prominence, dtype) * jnp.maximum(scale, tiny))
 
     # Greedy merge, lowest first, over a compacted candidate set (a static bound, not frames).
-    n_cand = min(n_seg, 4 * max_minima)
+    n_cand = min(n_seg, 2 * max_minima)
     (cand,) = jnp.nonzero(keep, size=n_cand, fill_value=0)
     cand_ok = jnp.arange(n_cand) < jnp.sum(keep)
     ct = t_min[cand]

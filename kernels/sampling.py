@@ -19,6 +19,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+from egoloc_jax.kernels._stats import masked_quantile
 from egoloc_jax.kernels._types import Array, Bool, Float, Int, PRNGKey
 
 __all__ = [
@@ -47,13 +48,13 @@ class Candidates(NamedTuple):
 
 
 def speed_scale(speed: Float[Array, " T"], length: Int[Array, ""] | int) -> Float[Array, ""]:
-    """The clip's speed unit: median valid speed, else mean, else 1 (see module doc)."""
+    """The clip's speed unit: (lower) median valid |speed|, else mean, else 1 (module doc)."""
     speed = jnp.asarray(speed)
     valid = jnp.arange(speed.shape[0]) < length
-    v = jnp.where(valid, jnp.abs(speed), jnp.nan)
+    v = jnp.abs(speed)
     tiny = jnp.finfo(speed.dtype).tiny
-    med = jnp.nanmedian(v)
-    mean = jnp.nanmean(v)
+    med = masked_quantile(v, valid, 0.5)
+    mean = jnp.sum(jnp.where(valid, v, 0)) / jnp.maximum(jnp.sum(valid), 1)
     one = jnp.ones((), speed.dtype)
     return jnp.where(med > tiny, med, jnp.where(mean > tiny, mean, one))
 

@@ -45,7 +45,8 @@ def _dense_reference(
     is_min = (v[inner] < v[inner - 1]) & (v[inner] <= v[inner + 1])
     is_max = (v[inner] > v[inner - 1]) & (v[inner] >= v[inner + 1])
     mins, maxs = inner[is_min], inner[is_max]
-    scale = np.percentile(y, 95) - np.percentile(y, 5)
+    q95, q5 = (np.quantile(y, q, method="inverted_cdf") for q in (0.95, 0.05))
+    scale = max(q95 - q5, 1e-3 * max(abs(q95), abs(q5)))
     kept = []
     for m in mins:
         left = maxs[maxs < m]
