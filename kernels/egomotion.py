@@ -132,15 +132,15 @@ def egomotion_clip(
     pair_status = jax.tree.map(with_first, st0, st)
     poses = jnp.concatenate([eye[None], poses], axis=0)
     keyframe = with_first(-1, kf_of)
-    num_pairs = jnp.sum(pair_status.valid.astype(jnp.int32))
-    num_failed = jnp.sum(pair_status.failed.astype(jnp.int32))
+    num_pairs = jnp.sum(pair_status.valid, dtype=jnp.int32)
+    num_failed = jnp.sum(pair_status.failed, dtype=jnp.int32)
     good = pair_status.valid & ~pair_status.failed
     mean_rms = jnp.sum(jnp.where(good, pair_status.rms, 0.0)) / jnp.maximum(jnp.sum(good), 1)
     status = ClipStatus(
         ok=num_failed <= config.max_failed_ratio * jnp.maximum(num_pairs, 1),
         num_pairs=num_pairs,
         num_failed=num_failed,
-        num_keyframes=1 + jnp.sum(switched.astype(jnp.int32)),
+        num_keyframes=1 + jnp.sum(switched, dtype=jnp.int32),
         mean_rms=mean_rms.astype(dtype),
     )
     return EgomotionResult(poses, pair_status, keyframe, status)

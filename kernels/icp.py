@@ -186,7 +186,7 @@ def _level(
         jw = jac * wt[None]
         a = jw @ jac.T
         b = jw @ res
-        count = jnp.sum(mask.astype(jnp.int32))
+        count = jnp.sum(mask, dtype=jnp.int32)
         lam = config.damping * (jnp.trace(a) / 6.0) + eps
         xi = -jnp.linalg.solve(a + lam * jnp.eye(6, dtype=dtype), b)
         ok = (count >= config.min_inliers) & jnp.all(jnp.isfinite(xi))
@@ -237,7 +237,7 @@ def register(
     assert stats is not None  # levels is non-empty by IcpConfig's check
     failed = ~stats.ok
     t_out = jnp.where(failed, t0, orthonormalize(t_cur))
-    n_src = jnp.sum(source.valid[-1].astype(jnp.int32))
+    n_src = jnp.sum(source.valid[-1], dtype=jnp.int32)
     status = IcpStatus(
         valid=jnp.ones((), bool),
         failed=failed,
