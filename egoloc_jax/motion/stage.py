@@ -263,8 +263,9 @@ def run_motion(
             yield failures.pop(0)
         _, _, _, fps, mode = key
         arrays = stack_inputs(batch)
-        # Pad the batch to a power of two, so a short final batch reuses a compiled shape.
-        size = 1 << (len(batch) - 1).bit_length()
+        # Pad every batch of a bucket to the bucket's full batch size: one compiled shape per
+        # bucket, whatever the corpus size (padding rows repeat the last clip and are dropped).
+        size = max(1, options.frame_budget // batch[0].bucket)
         arrays = {
             k: np.concatenate([v, np.repeat(v[-1:], size - len(batch), 0)])
             for k, v in arrays.items()
