@@ -4,7 +4,8 @@ Each frame t is registered against the current keyframe (not against frame t-1),
 constant-velocity prediction, so that error accumulates once per keyframe rather than once per
 frame. A frame becomes the new keyframe every `keyframe_every` frames, or sooner when its overlap
 with the keyframe (inlier ratio) drops, or when its registration failed. A failed pair keeps the
-prediction and is counted in the clip status; nothing raises inside jit.
+prediction and is counted in the clip status (an empty frame never becomes a keyframe); nothing
+raises inside jit.
 
 poses[t] maps frame t's camera coordinates into frame 0's (DESIGN.md section 3); poses[0] = I.
 Frames at or past the clip's valid length hold the last valid pose.
@@ -95,10 +96,17 @@ def egomotion_clip(
         # After a failure the velocity is unknown: predict no motion rather than repeat a guess.
         new_vel = jnp.where(live & ~st.failed, compose(invert(prev_pose), pose), eye)
         new_vel = jnp.where(live, new_vel, vel)
-        switch = live & (
-            (since + 1 >= config.keyframe_every)
-            | (st.inlier_ratio < config.keyframe_min_inlier_ratio)
-            | st.failed
+        # A frame too empty to be registered against (a dropped frame, a covered lens) is never
+        # made the keyframe: the next frames go on registering against the last good one.
+        usable = jnp.sum(frame.valid[-1], dtype=jnp.int32) >= 2 * cfg.min_inliers
+        switch = (
+            live
+            & usable
+            & (
+                (since + 1 >= config.keyframe_every)
+                | (st.inlier_ratio < config.keyframe_min_inlier_ratio)
+                | st.failed
+            )
         )
         kf = jax.tree.map(lambda a, b: jnp.where(switch, a, b), frame, kf)
         kf_pose = jnp.where(switch, pose, kf_pose)
