@@ -16,7 +16,8 @@ Two filters keep noise from breeding minima:
   keeps the first and last minimum of a slow plateau (the hand comes to rest, later sets off)
   while dropping the noise wiggles inside it.
 - ``min_separation`` (knot units, frames in the dynamics): minima closer than this are merged
-  greedily, lowest first, keeping the lower.
+  greedily, lowest first, keeping the lower (in 4 parallel rounds: exact unless a chain of more
+  than 4 successively lower minima lies each within the separation of the next).
 
 At most ``max_minima`` (static) minima are returned, in time order; ``overflow`` says more were
 found (the earliest are kept).
@@ -31,6 +32,8 @@ import jax.numpy as jnp
 from egoloc_jax.kernels._stats import masked_quantile
 from egoloc_jax.kernels._types import Array, Bool, Float
 from egoloc_jax.kernels.spline import CubicSplineCoef
+
+_MERGE_ROUNDS = 4
 
 __all__ = ["Minima", "batched_spline_minima", "segment_extrema", "spline_minima"]
 
@@ -160,25 +163,21 @@ def spline_minima(
     sep = jnp.maximum(jnp.asarray(min_separation, dtype), 1e-4 * mean_dx)
     # Greedy lowest-first merging, done in parallel rounds: a candidate is kept once no
     # undecided lower neighbour (within ``sep``) remains, and kept ones remove their neighbours.
-    # This gives exactly the sequential greedy result, with matrix ops only (cheap to compile
-    # and to vmap; a sequential loop with scatters compiled several times slower).
+    # Run to the end, this is exactly the sequential greedy result. The rounds are unrolled a
+    # fixed ``_MERGE_ROUNDS`` times (a while loop under vmap cost more than the rest of the
+    # kernel); a candidate still undecided then, at the end of a chain of more than that many
+    # successively lower minima each within ``sep`` of the next, is dropped.
     idx = jnp.arange(n_cand)
     adj = (jnp.abs(ct[:, None] - ct[None, :]) < sep) & (idx[:, None] != idx[None, :])
     lower = (cv[None, :] < cv[:, None]) | (
         (cv[None, :] == cv[:, None]) & (idx[None, :] < idx[:, None])
     )
     blocks = adj & lower
-
-    def cond(state: tuple[Array, Array]) -> Array:
-        return jnp.any(state[0])
-
-    def body(state: tuple[Array, Array]) -> tuple[Array, Array]:
-        undecided, kept = state
+    undecided, kept = cand_ok, jnp.zeros((n_cand,), bool)
+    for _ in range(_MERGE_ROUNDS):  # static unroll over rounds, not frames
         newly = undecided & ~jnp.any(blocks & undecided[None, :], axis=1)
         killed = jnp.any(adj & newly[None, :], axis=1)
-        return undecided & ~newly & ~killed, kept | newly
-
-    _, kept = jax.lax.while_loop(cond, body, (cand_ok, jnp.zeros((n_cand,), bool)))
+        undecided, kept = undecided & ~newly & ~killed, kept | newly
 
     (sel,) = jnp.nonzero(kept, size=max_minima, fill_value=0)
     n_kept = jnp.sum(kept)

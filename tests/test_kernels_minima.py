@@ -166,3 +166,14 @@ def test_vmap_matches_loop_and_no_retrace() -> None:
 def test_bad_max_minima_names_the_field() -> None:
     with pytest.raises(ValueError, match="max_minima"):
         _jitted("natural", 0)(jnp.arange(5.0), jnp.zeros(5), 5, 0.0, 0.0)
+
+
+def test_merge_is_greedy_lowest_first() -> None:
+    # Minima near 5 (lowest), 8 and 11 (highest): with separation 4 the greedy merge keeps 5,
+    # drops 8 (too close to 5) and so keeps 11 (6 frames from 5), where a plain "lowest of its
+    # neighbourhood" rule would drop 11 too.
+    y = np.full(T, 3.0, np.float32)
+    y[4:13] = [2.0, 0.0, 2.0, 2.0, 1.0, 2.0, 2.0, 1.5, 2.0]
+    res = _minima("natural", 0.0, 4.0)(jnp.arange(T, dtype=jnp.float32), jnp.asarray(y), T)
+    low = _got(res)[np.asarray(res.value)[np.asarray(res.mask)] < 2.5]  # not the flat ripple
+    np.testing.assert_allclose(low, [5.0, 11.0], atol=0.3)
