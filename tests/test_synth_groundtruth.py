@@ -127,3 +127,39 @@ def test_clutter_mixed_cycles_levels():
     assert resolve_clutter("high", 0) == "high"
     with pytest.raises(ValueError, match="clutter"):
         resolve_clutter("extreme", 0)
+
+
+def test_head_motion_is_smooth_and_under_about_15_degrees_per_second():
+    from egoloc_jax.synth import clip_rng
+    from egoloc_jax.synth.plan import make_plan
+
+    for preset, index in (("desktil", 0), ("desktil", 4), ("manitil", 1)):
+        plan = make_plan(preset, clip_rng(2, preset, index), clutter="low")
+        r = plan.cam_to_world[:, :3, :3]
+        rel = np.einsum("tji,tjk->tik", r[:-1], r[1:])
+        angle = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1)))
+        rate = angle * plan.fps
+        assert rate.max() < 18.0, (preset, index, rate.max())  # 15 deg/s plus jitter
+        assert rate.mean() > 0.2  # the head does move
+        step = np.linalg.norm(np.diff(plan.cam_to_world[:, :3, 3], axis=0), axis=1) * plan.fps
+        assert step.max() < 0.25  # metres per second: a seated head sways
+
+
+def test_vga_size_renders_with_vga_intrinsics():
+    clip, gt = generate_clip("desktil", 2, 1, size=(640, 480))
+    assert clip.rgb.shape == (30, 480, 640, 3) and gt.masks.shape == (30, 480, 640)
+    assert clip.meta.intrinsics.fx == pytest.approx(615.0)
+
+
+def test_motion_blur_smooths_moving_frames():
+    size = (212, 120)
+    blurred, gt = generate_clip("desktil", 2, 1, size=size, motion_blur=True)
+    sharp, _ = generate_clip("desktil", 2, 1, size=size)
+    assert gt.info["motion_blur"] is True
+    c = blurred.annotations.contact[0]
+
+    def energy(img):
+        return float(np.abs(np.diff(img.astype(np.float32), axis=1)).mean())
+
+    assert energy(blurred.rgb[c - 3]) < energy(sharp.rgb[c - 3])
+    np.testing.assert_array_equal(blurred.depth, sharp.depth)  # depth is a global shutter

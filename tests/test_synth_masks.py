@@ -86,16 +86,27 @@ def test_the_carried_object_moves_with_the_hand(clip_gt_plan):
 
 def test_behind_path_distractors_overlap_the_hand_in_2d_without_touching():
     """The scale-aliasing case: z-buffered, the hand passes in front of an object in the image."""
-    found = 0
-    for index in (2, 5, 8):  # high clutter indices of a mixed corpus
-        plan = make_plan("desktil", clip_rng(2, "desktil", index), clutter="high")
-        behind = [o for o in plan.objects if o.behind_path]
-        for o in behind:
-            # never touched in 3D: every hand point stays clear of the object's volume
-            from egoloc_jax.synth.plan import _hand_sweep
+    from egoloc_jax.synth.plan import _hand_sweep
 
-            pts = _hand_sweep(plan)
-            d = np.linalg.norm(pts[:, :2] - o.pose[:2, 3], axis=1)
-            assert not np.any((d < o.footprint) & (pts[:, 2] < o.size["h"]))
+    found = 0
+    for index in (2, 5):
+        plan = make_plan("desktil", clip_rng(2, "desktil", index), clutter="high")
+        pts = _hand_sweep(plan)
+        for o in (o for o in plan.objects if o.behind_path):
             found += 1
+            top = o.size["h"] + o.size.get("neck", 0.0)
+            # never touched in 3D: no hand point inside the object's volume
+            d = np.linalg.norm(pts[:, :2] - o.pose[:2, 3], axis=1)
+            assert not np.any((d < o.footprint) & (pts[:, 2] < top))
+            # ...but some camera ray through the palm passes through it, behind the hand
+            eye = plan.cam_to_world[:, :3, 3]
+            palm = plan.hand_pose[:, :3, 3] + np.einsum(
+                "tij,j->ti", plan.hand_pose[:, :3, :3], [0.0, 0.05, -0.02]
+            )
+            lam = np.linspace(1.0, 3.0, 200)
+            ray = eye[:, None] + lam[None, :, None] * (palm - eye)[:, None]  # [T, L, 3]
+            inside = (np.linalg.norm(ray[..., :2] - o.pose[:2, 3], axis=2) < o.footprint) & (
+                (ray[..., 2] > 0) & (ray[..., 2] < top)
+            )
+            assert inside.any()
     assert found >= 2

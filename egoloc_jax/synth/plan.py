@@ -17,7 +17,7 @@ import numpy as np
 
 from egoloc_jax.synth import palette
 from egoloc_jax.synth.geometry import apply, look_at, rigid, rot_axis, rot_x, rot_y, rot_z
-from egoloc_jax.synth.hand import GRASP_POINT, grasp_point
+from egoloc_jax.synth.hand import grasp_point
 from egoloc_jax.synth.motion import Path, min_jerk
 from egoloc_jax.synth.scene import (
     DESK_REGION,
@@ -488,6 +488,7 @@ def _make_plan_once(
             rail,
             hinge,
             leave=(rare == "hand_leaves_frame"),
+            keep_out=keep_out,
         )
     if preset == "desktil":
         num_frames = round(cfg["seconds"] * fps)
@@ -533,7 +534,17 @@ class _Retry(Exception):
 
 
 def _plan_interactions(
-    b: _Builder, preset, task_kind, targets, objects, rng, rail, hinge, *, leave: bool
+    b: _Builder,
+    preset,
+    task_kind,
+    targets,
+    objects,
+    rng,
+    rail,
+    hinge,
+    *,
+    leave: bool,
+    keep_out=(),
 ) -> float:
     n = 1 if preset == "desktil" else int(rng.integers(2, 7))
     t = b.u(0.15, 0.6) * b.slow
@@ -552,9 +563,16 @@ def _plan_interactions(
         if task_kind == "pick_and_place":
             obj = targets[i % len(targets)]
             others = [o for o in objects if o is not obj]
-            xy = _free_spot(rng, others, obj.footprint, near=obj.pose[:2, 3], near_r=(0.1, 0.22))
+            xy = _free_spot(
+                rng,
+                others,
+                obj.footprint,
+                near=obj.pose[:2, 3],
+                near_r=(0.1, 0.22),
+                keep_out=keep_out,
+            )
             if xy is None:
-                xy = _free_spot(rng, others, obj.footprint)
+                xy = _free_spot(rng, others, obj.footprint, keep_out=keep_out)
             if xy is None:
                 raise _Retry
             t = b.pick_and_place(t, obj, xy)
@@ -720,23 +738,26 @@ def _add_distractors(plan: Plan, rng, clutter, used_colours, keep_out, new_objec
 
     def fits(o: ObjectSpec) -> bool:
         others = plan.objects[: plan.object_poses.shape[0]]
+        height = o.size.get("h", 0.1) + o.size.get("neck", 0.0) + 0.03
         tracks = plan.object_poses[:, :, :2, 3]  # [K, T, 2]
-        gap = np.linalg.norm(tracks - o.pose[:2, 3], axis=2).min(axis=1)
-        if any(gap[q.id] < o.footprint + q.footprint + 0.02 for q in others):
-            return False
+        near = np.linalg.norm(tracks - o.pose[:2, 3], axis=2)  # [K, T]
+        # a carried object may pass over it: only a track that is low there collides
+        low = plan.object_poses[:, :, 2, 3] < height
+        for q in others:
+            if np.any((near[q.id] < o.footprint + q.footprint + 0.02) & low[q.id]):
+                return False
         if any(np.linalg.norm(o.pose[:2, 3] - k[:2]) < o.footprint + k[2] for k in keep_out):
             return False
-        height = o.size.get("h", 0.1) + o.size.get("neck", 0.0) + 0.03
         d = np.linalg.norm(hand_pts[:, :2] - o.pose[:2, 3], axis=1)
-        return not np.any((d < o.footprint + 0.035) & (hand_pts[:, 2] < height))
+        return not np.any((d < o.footprint + 0.025) & (hand_pts[:, 2] < height))
 
     def commit(o: ObjectSpec) -> None:
         poses = np.broadcast_to(o.pose, (1, plan.num_frames, 4, 4))
         plan.object_poses = np.concatenate([plan.object_poses, poses], axis=0)
 
-    def attempt(kind, colour, where, **flags) -> None:
+    def attempt(kind, colour, where, tries=25, **flags) -> None:
         o = new_object(kind, colour)
-        for _ in range(25):
+        for _ in range(tries):
             xy = where()
             if xy is None:
                 continue
@@ -752,15 +773,16 @@ def _add_distractors(plan: Plan, rng, clutter, used_colours, keep_out, new_objec
     for _ in range(n_similar if free_targets else 0):
         tgt = free_targets[int(rng.integers(len(free_targets)))]
         colour = tgt.colour if rng.random() < 0.5 else None
+        start = plan.object_poses[tgt.id, 0, :2, 3]
         attempt(
             tgt.kind,
             colour,
-            lambda t=tgt: t.pose[:2, 3] + _ring(rng, 0.08, 0.15),
+            lambda p=start: p + _ring(rng, 0.08, 0.15),
             similar_to_target=True,
         )
     for _ in range(n_behind):
         kind = str(rng.choice(["box", "cylinder", "bottle"]))
-        attempt(kind, None, lambda: _behind_spot(plan, rng), behind_path=True)
+        attempt(kind, None, lambda: _behind_spot(plan, rng), tries=80, behind_path=True)
     for _ in range(n_other):
         kind = str(rng.choice(["box", "cylinder", "bottle"]))
         attempt(kind, None, lambda: _anywhere(rng))
@@ -772,32 +794,35 @@ def _ring(rng, lo, hi) -> np.ndarray:
 
 
 def _hand_sweep(plan: Plan) -> np.ndarray:
-    """World points the hand occupies over the clip (wrist, grasp point, tips): for clearances."""
-    g = GRASP_POINT * plan.hand_scale
+    """World points the hand occupies over the clip (wrist, palm, fingertips): for clearances."""
+    from egoloc_jax.synth.hand import tip_targets
+
     rot, pos = plan.hand_pose[:, :3, :3], plan.hand_pose[:, :3, 3]
-    pts = [pos]
-    for off in ([0, 0, 0], [0.06, 0, 0], [-0.06, 0, 0], [0.0, 0.06, 0.0], [0.0, -0.06, 0.05]):
-        pts.append(np.einsum("tij,j->ti", rot, g + np.array(off)) + pos)
+    pts = [pos, np.einsum("tij,j->ti", rot, np.array([0.0, 0.05, 0.0])) + pos]
+    s = plan.hand_scale
+    local = {name: [] for name in ("thumb", "index", "middle", "ring", "little")}
+    for t in range(plan.num_frames):
+        tips = tip_targets(plan.aperture[t], plan.grip[t], s, plan.grasp_depth[t])
+        for name in local:
+            local[name].append(tips[name])
+    for tips in local.values():
+        pts.append(np.einsum("tij,tj->ti", rot, np.array(tips)) + pos)
     return np.concatenate(pts)
 
 
 def _behind_spot(plan: Plan, rng) -> np.ndarray | None:
     """A desk spot on the camera ray through the moving hand, behind it: 2D overlap, no touch."""
-    moving = [t for t in range(1, plan.num_frames) if not plan.in_contact[t]]
-    if not moving:
-        return None
-    t = int(rng.choice(moving))
+    t = int(rng.integers(1, plan.num_frames))
     hand = plan.hand_pose[t][:3, 3] + plan.hand_pose[t][:3, :3] @ np.array([0, 0.05, -0.02])
     eye = plan.cam_to_world[t][:3, 3]
     ray = hand - eye
-    z_mid = rng.uniform(0.03, 0.05)
+    z_hit = rng.uniform(0.015, 0.04)  # where the ray meets the object: low, so well behind
     if ray[2] >= -1e-3:
         return None
-    lam = (z_mid - eye[2]) / ray[2]
-    p = eye + lam * ray
+    lam = (z_hit - eye[2]) / ray[2]
     if lam <= 1.05:
         return None
-    return p[:2]
+    return (eye + lam * ray)[:2]
 
 
 def _anywhere(rng) -> np.ndarray:
