@@ -59,7 +59,7 @@ def jax_stage(v, length, *, window, polyorder, max_minima, n_ac, min_prominence,
         sp, max_minima=max_minima, min_prominence=min_prominence, min_separation=min_separation
     )
     cand = anchor_candidates(mins.t, mins.mask, vs, length, n_ac=n_ac)
-    return mins.mask.sum(), cand.frames, cand.weights
+    return mins.mask.sum(), cand.frames, cand.weights, mins.overflow
 
 
 def scipy_stage(v: np.ndarray, window: int, polyorder: int, n_ac: int, lam: float = 5.0):
@@ -88,10 +88,11 @@ def main() -> None:
     ap.add_argument("--fps", type=float, default=30.0)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--scipy-clips", type=int, default=256, help="clips timed in the SciPy loop")
+    ap.add_argument("--max-minima", type=int, default=64, help="static minima slots a clip")
     args = ap.parse_args()
 
     window = default_window(args.fps)
-    polyorder, n_ac, max_minima = 2, 5, 64
+    polyorder, n_ac, max_minima = 2, 5, args.max_minima
     v_np = synthetic_speeds(args.clips, args.length, args.fps)
     v = jnp.asarray(v_np, jnp.float32)
     lengths = jnp.full((args.clips,), args.length, jnp.int32)
@@ -133,6 +134,7 @@ def main() -> None:
     jax_counts = np.asarray(results["filters off"][2][0])[:n_sc]
     sc_counts = np.asarray([c for c, _, _ in sc])
     agree = float(np.mean(jax_counts == sc_counts))
+    overflow = int(np.asarray(results["filters off"][2][3]).sum())
     print(
         f"device: {jax.devices()[0].platform}; clips {args.clips} x {args.length} samples "
         f"at {args.fps:g} fps; savgol window {window}, order {polyorder}; natural spline"
@@ -151,7 +153,8 @@ def main() -> None:
     print(f"throughput ratio JAX/SciPy (filters off): {ratio:.1f}x")
     print(
         f"minimum counts equal to SciPy's: {agree * 100:.1f}% of {n_sc} clips "
-        f"(mean {sc_counts.mean():.2f} minima a clip)"
+        f"(mean {sc_counts.mean():.2f}, max {sc_counts.max()} minima a clip; "
+        f"{overflow} JAX clips overflowed {max_minima} slots)"
     )
 
 
