@@ -75,6 +75,16 @@ def egomotion_clip(
     config: EgomotionConfig = EgomotionConfig(),
 ) -> EgomotionResult:
     """Poses of one clip's depth stack (padded to a bucket; `length` frames are real)."""
+    if jnp.ndim(depth) != 3 or depth.shape[0] < 1:
+        raise ValueError(f"egomotion_clip: depth must have shape [T, H, W], got {jnp.shape(depth)}")
+    if tuple(jnp.shape(intrinsics)) != (4,):
+        raise ValueError(
+            f"egomotion_clip: intrinsics must have shape (4,) (fx, fy, cx, cy), got {jnp.shape(intrinsics)}"
+        )
+    if exclude is not None and jnp.shape(exclude) != jnp.shape(depth):
+        raise ValueError(
+            f"egomotion_clip: exclude shape {jnp.shape(exclude)} differs from depth {jnp.shape(depth)}"
+        )
     num_frames = depth.shape[0]
     dtype = depth.dtype
     intr = jnp.asarray(intrinsics, dtype)

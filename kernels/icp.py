@@ -251,6 +251,21 @@ def register(
     return t_out, status
 
 
+def _check_shapes(fn: str, src: Array, tgt: Array, intr: Array, ndim: int) -> None:
+    # Shapes are static, so these checks cost nothing under jit and fail before tracing deeper.
+    if jnp.ndim(src) != ndim:
+        raise ValueError(f"{fn}: source_depth must have {ndim} axes, got shape {jnp.shape(src)}")
+    if jnp.shape(tgt) != jnp.shape(src):
+        raise ValueError(
+            f"{fn}: target_depth shape {jnp.shape(tgt)} differs from source_depth {jnp.shape(src)}"
+        )
+    want = (4,) if ndim == 2 else (jnp.shape(src)[0], 4)
+    if tuple(jnp.shape(intr)) != want:
+        raise ValueError(
+            f"{fn}: intrinsics must have shape {want} (fx, fy, cx, cy), got {jnp.shape(intr)}"
+        )
+
+
 def icp_pair(
     source_depth: Float[Array, "H W"],
     target_depth: Float[Array, "H W"],
@@ -266,6 +281,7 @@ def icp_pair(
     Depths in metres (0 = no reading), intrinsics (fx, fy, cx, cy); exclude masks are True where a
     pixel must not take part (the hand). The result's dtype follows the source depth.
     """
+    _check_shapes("icp_pair", source_depth, target_depth, intrinsics, 2)
     dtype = source_depth.dtype
     intr = jnp.asarray(intrinsics, dtype)
     src = prepare_frame(source_depth, intr, source_exclude, config=config)
@@ -288,6 +304,7 @@ def icp_batch(
 
     Jit at the call site, e.g. `jax.jit(icp_batch, static_argnames="config")`.
     """
+    _check_shapes("icp_batch", source_depth, target_depth, intrinsics, 3)
     b, hh, ww = source_depth.shape
     dtype = source_depth.dtype
     if pair_mask is None:

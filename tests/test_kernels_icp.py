@@ -162,6 +162,16 @@ def test_dtype_follows_input(clean) -> None:
         assert te[0] < 5e-4
 
 
+def test_bad_shapes_name_the_argument() -> None:
+    d = jnp.zeros((H, W), jnp.float32)
+    with pytest.raises(ValueError, match="target_depth"):
+        icp_pair(d, d[:-1], jnp.zeros(4))
+    with pytest.raises(ValueError, match="intrinsics"):
+        icp_pair(d, d, jnp.zeros(3))
+    with pytest.raises(ValueError, match="source_depth"):
+        icp_batch(d, d, jnp.zeros((1, 4)))
+
+
 def test_config_rejects_bad_levels() -> None:
     with pytest.raises(ValueError, match="levels"):
         IcpConfig(levels=())
