@@ -98,6 +98,8 @@ def test_written_gt_folder_round_trips(desk, tmp_path):
     np.testing.assert_array_equal(back.in_contact, gt.in_contact)
     np.testing.assert_array_equal(back.touched_object, gt.touched_object)
     np.testing.assert_array_equal(back.masks, gt.masks)
+    np.testing.assert_array_equal(back.object_poses, gt.object_poses)
+    assert back.object_poses.shape == (len(gt.objects), clip.meta.num_frames, 4, 4)
     assert back.masks.dtype == np.uint8
     assert back.info["preset"] == "desktil" and back.info["clutter"] == "low"
     assert back.info["seed"] == 7 and back.info["index"] == 3

@@ -60,6 +60,8 @@ class GroundTruth:
     wrist_cam / wrist_global [T,3]: the 3D wrist in frame t's camera and in frame 0's.
     in_contact [T] bool, touched_object [T] int (-1 none). masks uint8 [T,H,W]: 0 static scene,
     1 hand and forearm, 2 + k object k. objects: objects.json rows. info: info.json.
+    thumb_tip_cam / index_tip_cam [T,3] (in memory only) and object_poses [K,T,4,4] in frame 0's
+    camera coordinates (gt/object_poses.npy) complete the picture for checks.
     """
 
     poses: np.ndarray
@@ -72,6 +74,7 @@ class GroundTruth:
     info: dict[str, Any]
     thumb_tip_cam: np.ndarray | None = None
     index_tip_cam: np.ndarray | None = None
+    object_poses: np.ndarray | None = None  # [K, T, 4, 4] object k -> frame 0 camera
 
 
 def clip_rng(seed: int, preset: str, index: int) -> np.random.Generator:
@@ -275,6 +278,7 @@ def generate_clip(
         info=info,
         thumb_tip_cam=thumb_cam,
         index_tip_cam=index_cam,
+        object_poses=np.einsum("ij,ktjl->ktil", cam0_inv, plan.object_poses),
     )
     meta = ClipMeta(
         fps=plan.fps,
@@ -448,6 +452,8 @@ def write_synthetic_clip(clip: Clip, gt: GroundTruth, folder: str | Path) -> Pat
     _save_npy(g / "wrist_global.npy", gt.wrist_global.astype(np.float64))
     _save_npy(g / "in_contact.npy", gt.in_contact.astype(bool))
     _save_npy(g / "touched_object.npy", gt.touched_object.astype(np.int64))
+    if gt.object_poses is not None:
+        _save_npy(g / "object_poses.npy", gt.object_poses.astype(np.float64))
     _write_npz(g / "masks.npz", masks=gt.masks)
     write_json_atomic(g / "objects.json", {"format": GT_FORMAT, "objects": gt.objects})
     write_json_atomic(g / "info.json", gt.info)
@@ -468,4 +474,5 @@ def read_ground_truth(folder: str | Path) -> GroundTruth:
         masks=masks,
         objects=json.loads((g / "objects.json").read_text())["objects"],
         info=json.loads((g / "info.json").read_text()),
+        object_poses=np.load(g / "object_poses.npy") if (g / "object_poses.npy").exists() else None,
     )
