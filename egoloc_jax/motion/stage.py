@@ -68,9 +68,9 @@ class StageTimings:
 def _motion_3d(
     depth, boxes, box_valid, uv, uv_valid, length, intrinsics, *, fps, n_adj, n_ac, max_minima, ego
 ):
-    exclude = jax.vmap(batched_hand_exclusion)(depth, boxes, box_valid)
-    ego_out = egomotion_batch(depth, intrinsics, length, exclude, config=ego)
     wrist = backproject_clips(depth, uv, uv_valid, intrinsics)
+    exclude = jax.vmap(batched_hand_exclusion)(depth, boxes, box_valid, wrist.depth)
+    ego_out = egomotion_batch(depth, intrinsics, length, exclude, config=ego)
     traj = batched_global_trajectory(wrist.xyz, wrist.valid, length, ego_out.poses, fps=fps)
     dyn = batched_dynamics(
         traj.points, traj.valid, length, fps=fps, n_adj=n_adj, n_ac=n_ac, max_minima=max_minima
