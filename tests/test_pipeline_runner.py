@@ -100,5 +100,5 @@ def test_localize_one_clip_as_a_library_call(corpus: Path) -> None:
 def test_localize_refuses_a_folder_that_is_not_a_clip(tmp_path: Path) -> None:
     import egoloc_jax
 
-    with pytest.raises(FileNotFoundError, match="meta.json"):
+    with pytest.raises(FileNotFoundError, match=r"meta\.json"):
         egoloc_jax.localize(tmp_path)
