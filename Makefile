@@ -5,7 +5,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.egoloc-installed
 
-.PHONY: demo test lint bench venv clean
+.PHONY: demo test lint bench bench-foundation venv clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -25,8 +25,16 @@ lint: $(STAMP)
 test: lint
 	$(BIN)/python -m pytest -q
 
+# Speed figures (never part of the tests): see benchmarks/ and the README's Performance section.
+bench-foundation: $(STAMP)
+	$(BIN)/python -m benchmarks.foundation
+
 bench: $(STAMP)
-	$(BIN)/python -m benchmarks.run_all
+	$(BIN)/python -m benchmarks.foundation
+	$(BIN)/python -m benchmarks.bench_dynamics
+	$(BIN)/python -m benchmarks.bench_speed_stage
+	$(BIN)/python -m benchmarks.bench_icp
+	$(BIN)/python -m benchmarks.bench_client
 
 clean:
 	rm -rf $(VENV) out .pytest_cache .ruff_cache
