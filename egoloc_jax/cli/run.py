@@ -48,7 +48,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--provider",
         default="openai",
-        choices=["openai", "azure", "gemini-openai", "vllm", "ollama"],
+        choices=["openai", "azure", "gemini-openai", "vllm", "ollama", "local"],
         help="endpoint profile (default: openai)",
     )
     parser.add_argument(
