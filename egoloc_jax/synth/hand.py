@@ -21,6 +21,9 @@ __all__ = ["GRASP_POINT", "HandGeometry", "HandPose", "grasp_point", "hand_geome
 
 GRASP_POINT = np.array([-0.030, 0.108, -0.052])
 _PALM_FRONT = 0.094  # forward edge of the palm and knuckles (hand y)
+# Gap between the knuckles and the object held: enough that the palm does not meet the object's
+# outline in the image while the fingers are still open.
+PALM_CLEARANCE = 0.022
 
 
 def grasp_point(depth: float, scale: float = 1.0) -> np.ndarray:
@@ -29,12 +32,14 @@ def grasp_point(depth: float, scale: float = 1.0) -> np.ndarray:
     Deep objects are held further forward, so that they clear the palm and knuckles.
     """
     g = GRASP_POINT * scale
-    g[1] = max(g[1], (_PALM_FRONT + depth + 0.012) * scale)
+    g[1] = max(g[1], (_PALM_FRONT + depth + PALM_CLEARANCE) * scale)
     return g
 
 
 FOREARM_RADIUS = 0.021
 OPEN_GAP = 0.034  # metres each tip moves out when the hand is fully open
+THUMB_OPEN = (-0.024, -0.085, 0.016)  # metres the thumb tip moves when fully open
+THUMB_LEAD = 1.7  # the thumb is fully open from aperture 1 / THUMB_LEAD
 TIP_OVERLAP = 0.35  # of a tip radius: the tip presses slightly into the surface it touches
 
 _KNUCKLES = {
@@ -87,7 +92,11 @@ def tip_targets(
     thumb = g - np.array([grip_half_width + (1 - TIP_OVERLAP) * r_t, 0.0, 0.0])
     a = float(aperture)
     index = index + a * np.array([OPEN_GAP, 0.012, 0.014]) * scale
-    thumb = thumb + a * np.array([-OPEN_GAP, -0.006, 0.010]) * scale
+    # The thumb pad closes on the face nearer the camera: opened straight out it would still lie
+    # across that face in the image. It swings back towards the wrist instead, and most of the
+    # way at once, so that the picture shows a gap until the grip closes and soon after release.
+    a_t = min(1.0, THUMB_LEAD * a)
+    thumb = thumb + a_t * np.array(THUMB_OPEN) * scale
     tips = {"thumb": thumb, "index": index}
     for name, off in _FOLLOW.items():
         tips[name] = index + off * scale

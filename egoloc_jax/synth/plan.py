@@ -197,7 +197,10 @@ class _Builder:
     def retreat(self, t0: float, target: np.ndarray, yaw: float | None = None) -> float:
         dist = float(np.linalg.norm(target - self.pos.value))
         d = (0.6 + 1.4 * dist) * self.slow * self.u(0.9, 1.2)
-        back = self.pos.value - np.array([0, 0.05, -0.03])
+        # Withdraw along the fingers first, and up: the released object shows a gap at once.
+        yaw = self.yaw.value if np.ndim(self.yaw.value) == 0 else float(np.ravel(self.yaw.value)[0])
+        fwd = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
+        back = self.pos.value - 0.05 * fwd + np.array([0.0, 0.0, 0.035])
         self.pos.move_to(t0, d * 0.45, back)
         end = self.pos.move_to(t0 + d * 0.3, d * 0.8, target)
         if yaw is not None:
@@ -233,7 +236,7 @@ class _Builder:
         self.add("pick_and_place", obj, c, s, a_end, r_end)
         obj.pose = obj.pose.copy()
         obj.pose[:2, 3] = place_xy
-        t_ret = max((s - 1) / self.fps + 0.02, s / self.fps + self.u(-0.1, 0.3))
+        t_ret = max((s - 1) / self.fps + 0.02, s / self.fps + self.u(-0.1, 0.05))
         self.grip_keys.append((s / self.fps + 0.5, width, depth))
         return t_ret
 
@@ -259,7 +262,7 @@ class _Builder:
         s = self.release_frame(r_end, c)
         self.add("pour", obj, c, s, a_end, r_end)
         self.grip_keys.append((s / self.fps + 0.5, obj.grip_half_width, self.grip_keys[-1][2]))
-        return max((s - 1) / self.fps + 0.02, s / self.fps + self.u(-0.1, 0.3))
+        return max((s - 1) / self.fps + 0.02, s / self.fps + self.u(-0.1, 0.05))
 
     def drawer(self, t0: float, obj: ObjectSpec, rail: np.ndarray, travel: float) -> float:
         grasp = apply(obj.pose, obj.grasp_local())
