@@ -116,7 +116,7 @@ def bench_sequence(
     )
 
     # Ours, the egomotion stage: frame-to-keyframe scan, vmapped over `clips` clips.
-    ecfg = EgomotionConfig(icp=cfg)
+    ecfg = EgomotionConfig()
     g = jax.jit(egomotion_batch, static_argnames="config")
     d_b = jnp.asarray(np.broadcast_to(depth, (clips, n, h, w)))
     k_b = jnp.broadcast_to(jnp.asarray(intr, jnp.float32), (clips, 4))

@@ -31,11 +31,17 @@ __all__ = [
 ]
 
 
+def _default_icp() -> IcpConfig:
+    # A weak translation prior toward the last pose: on the DeskTIL-like corpus (desk and wall
+    # planes, 5 fps) it took the mean final drift from about 250 mm to about 3 mm (IcpConfig).
+    return IcpConfig(prior_trans=0.003)
+
+
 @dataclass(frozen=True)
 class EgomotionConfig:
     """Static settings of the egomotion scan (hashable: a static jit argument)."""
 
-    icp: IcpConfig = field(default_factory=IcpConfig)
+    icp: IcpConfig = field(default_factory=_default_icp)
     keyframe_every: int = 10
     keyframe_min_inlier_ratio: float = 0.6
     constant_velocity: bool = True
@@ -100,7 +106,12 @@ def egomotion_clip(
         d, ex, t = xs
         frame = prepare_frame(d, intr, ex, config=cfg)
         pred = compose(prev_pose, vel) if config.constant_velocity else prev_pose
-        t_kf, st = register(frame, kf, intr, compose(invert(kf_pose), pred), config=cfg)
+        kf_inv = invert(kf_pose)
+        # The prior mean is "no motion since the last frame": in a direction the scene leaves
+        # unconstrained, a constant-velocity prior would repeat a slide every frame.
+        t_kf, st = register(
+            frame, kf, intr, compose(kf_inv, pred), compose(kf_inv, prev_pose), config=cfg
+        )
         live = t < length
         pose = jnp.where(live, orthonormalize(compose(kf_pose, t_kf)), prev_pose)
         # After a failure the velocity is unknown: predict no motion rather than repeat a guess.

@@ -41,6 +41,14 @@ class IcpConfig:
     levels: (stride, iterations, max_dist_m) from coarse to fine. Distances are the rejection radius
     of a pair of points at that level: wide at the coarse level to catch the motion, tight at the fine
     one to keep outliers out.
+
+    prior_trans, prior_rot: weight of a Gaussian prior that pulls the pose toward a prior mean
+    (by default the initial guess), per inlier, in the units of the point-to-plane normal
+    equations. A desk and a wall constrain only the translation across them; along their
+    intersection the data say nothing and projective association lets the estimate slide there
+    by centimetres a pair. The prior fixes only such weak directions: a direction seen by the
+    data has an eigenvalue of order the inlier count, far above the prior's. Off (0) for a
+    lone pair; EgomotionConfig turns it on, with "no motion since the last frame" as the mean.
     """
 
     levels: tuple[tuple[int, int, float], ...] = ((8, 4, 0.10), (4, 4, 0.03))
@@ -48,6 +56,8 @@ class IcpConfig:
     huber_delta_m: float = 0.01
     max_jump_rel: float = 0.1
     damping: float = 1e-6
+    prior_trans: float = 0.0
+    prior_rot: float = 0.0
     min_inliers: int = 60
     converge_trans_m: float = 1e-4
     converge_rot_rad: float = 1e-4
@@ -119,6 +129,7 @@ class _Stats(NamedTuple):
 
 def _level(
     t_init: Float[Array, "4 4"],
+    t_prior: Float[Array, "4 4"],
     src_p: Float[Array, "3 h w"],
     src_n: Float[Array, "3 h w"],
     src_v: Bool[Array, "h w"],
@@ -147,6 +158,9 @@ def _level(
     cos_max = math.cos(math.radians(config.max_angle_deg))
     delta = config.huber_delta_m
     eps = jnp.finfo(dtype).eps
+    r_p = t_prior[:3, :3]
+    t_p = t_prior[:3, 3]
+    prior_diag = jnp.asarray([config.prior_trans] * 3 + [config.prior_rot] * 3, dtype)
 
     def step(_: int, carry: tuple[Array, _Stats]) -> tuple[Array, _Stats]:
         t_cur, _stats = carry
@@ -188,6 +202,17 @@ def _level(
         b = jw @ res
         count = jnp.sum(mask, dtype=jnp.int32)
         lam = config.damping * (jnp.trace(a) / 6.0) + eps
+        # Prior residual in left-increment coordinates: T_cur T_prior^-1 ~ exp(d).
+        m = r @ r_p.T
+        d = jnp.concatenate(
+            [
+                tr - m @ t_p,
+                0.5 * jnp.stack([m[2, 1] - m[1, 2], m[0, 2] - m[2, 0], m[1, 0] - m[0, 1]]),
+            ]
+        )
+        lam_p = prior_diag * count.astype(dtype)
+        a = a + jnp.diag(lam_p)
+        b = b + lam_p * d
         xi = -jnp.linalg.solve(a + lam * jnp.eye(6, dtype=dtype), b)
         ok = (count >= config.min_inliers) & jnp.all(jnp.isfinite(xi))
         xi = jnp.where(ok, xi, jnp.zeros_like(xi))
@@ -211,17 +236,23 @@ def register(
     target: FrameMaps,
     intrinsics: Float[Array, " 4"],
     init: Float[Array, "4 4"] | None = None,
+    prior: Float[Array, "4 4"] | None = None,
     *,
     config: IcpConfig = IcpConfig(),
 ) -> tuple[Float[Array, "4 4"], IcpStatus]:
-    """T_rel (source camera -> target camera) of two prepared frames, and its status."""
+    """T_rel (source camera -> target camera) of two prepared frames, and its status.
+
+    `prior` is the mean of the motion prior (IcpConfig.prior_trans); it defaults to `init`.
+    """
     dtype = source.points[0].dtype
     t0 = jnp.eye(4, dtype=dtype) if init is None else orthonormalize(init.astype(dtype))
+    t_prior = t0 if prior is None else orthonormalize(prior.astype(dtype))
     t_cur = t0
     stats = None
     for li, (stride, iters, max_dist) in enumerate(config.levels):
         t_cur, stats = _level(
             t_cur,
+            t_prior,
             source.points[li],
             source.normals[li],
             source.valid[li],
