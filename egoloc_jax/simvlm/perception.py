@@ -73,6 +73,12 @@ class PerceptionParams:
     min_coverage_deg: float = 100.0
     # Or skin along this much of the outline, from any direction (a hand lying across the object).
     long_touch_fraction: float = 0.22
+    # Where skin meets an object, the rendering's antialiasing and the crop's enlargement leave a
+    # band of blended colour, neither skin nor object, several pixels wide in an enlarged crop.
+    # Blends of two saturated colours stay saturated, while a real gap shows the neutral desk or
+    # wall: skin reaches through saturated unclassified pixels, at most this far (per 480 px).
+    bridge_sat_min: float = 0.3
+    bridge_px: float = 10.0
     # Pictures are judged at most this large (short side): a VLM sees a downscaled image too, the
     # discriminator's crops arrive enlarged, and the cost grows with the pixel count.
     max_short_side: int = 320
@@ -165,6 +171,19 @@ def _clean(mask: np.ndarray, open_kernel: np.ndarray, min_area: int) -> np.ndarr
     return keep[labels]
 
 
+def _bridged(
+    image_bgr: np.ndarray, skin: np.ndarray, objects: np.ndarray, p: PerceptionParams, scale: float
+) -> np.ndarray:
+    """Skin grown through the blended band where it meets an object (uint8 mask)."""
+    sat = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV_FULL)[..., 1]
+    band = ((sat >= round(p.bridge_sat_min * 255)) & (objects < 0) & ~skin).astype(np.uint8)
+    grown = skin.astype(np.uint8)
+    step = np.ones((3, 3), np.uint8)
+    for _ in range(max(1, round(p.bridge_px * scale))):
+        grown = cv2.dilate(grown, step) & (band | grown)
+    return grown
+
+
 def _coverage_deg(ys: np.ndarray, xs: np.ndarray, cy: float, cx: float) -> float:
     """The smallest arc around (cy, cx) holding every touching pixel, in degrees."""
     if ys.size == 0:
@@ -196,7 +215,7 @@ def judge_contact(image_bgr: np.ndarray, params: PerceptionParams | None = None)
     # JPEG leaves a band of one or two unclassified pixels where skin meets an object, whatever
     # the scale, so the reach is never under the band's width.
     touch_kernel = _disk(max(p.min_touch_radius_px, p.touch_radius_px * scale))
-    skin_near = cv2.dilate(skin.astype(np.uint8), touch_kernel).astype(bool)
+    skin_near = cv2.dilate(_bridged(image_bgr, skin, obj_raw, p, scale), touch_kernel).astype(bool)
     erode_kernel = np.ones((3, 3), np.uint8)
 
     best: tuple[float, int, float, str | None] = (0.0, 0, 0.0, None)
