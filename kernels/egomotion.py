@@ -99,12 +99,14 @@ def egomotion_clip(
         exclude = jnp.zeros(depth.shape, bool)
     cfg = config.icp
     eye = jnp.eye(4, dtype=dtype)
-    first = prepare_frame(depth[0], intr, exclude[0], config=cfg)
+    # Every frame's maps at once, outside the scan: vectorised over T, and the scan then carries
+    # only the keyframe's index, not a copy of its maps.
+    frames = jax.vmap(lambda d, e: prepare_frame(d, intr, e, config=cfg))(depth, exclude)
 
     def step(carry, xs):
-        kf, kf_pose, kf_idx, prev_pose, vel, since = carry
-        d, ex, t = xs
-        frame = prepare_frame(d, intr, ex, config=cfg)
+        kf_idx, kf_pose, prev_pose, vel, since = carry
+        frame, t = xs
+        kf = jax.tree.map(lambda a: jax.lax.dynamic_index_in_dim(a, kf_idx, keepdims=False), frames)
         pred = compose(prev_pose, vel) if config.constant_velocity else prev_pose
         kf_inv = invert(kf_pose)
         # The prior mean is "no motion since the last frame": in a direction the scene leaves
@@ -129,7 +131,6 @@ def egomotion_clip(
                 | st.failed
             )
         )
-        kf = jax.tree.map(lambda a, b: jnp.where(switch, a, b), frame, kf)
         kf_pose = jnp.where(switch, pose, kf_pose)
         out_kf = jnp.where(live, kf_idx, -1)
         kf_idx = jnp.where(switch, t, kf_idx)
@@ -140,11 +141,12 @@ def egomotion_clip(
             converged=st.converged & live,
             num_inliers=jnp.where(live, st.num_inliers, 0),
         )
-        return (kf, kf_pose, kf_idx, pose, new_vel, since), (pose, st, out_kf, switch)
+        return (kf_idx, kf_pose, pose, new_vel, since), (pose, st, out_kf, switch)
 
-    carry0 = (first, eye, jnp.zeros((), jnp.int32), eye, eye, jnp.zeros((), jnp.int32))
+    carry0 = (jnp.zeros((), jnp.int32), eye, eye, eye, jnp.zeros((), jnp.int32))
     ts = jnp.arange(1, num_frames, dtype=jnp.int32)
-    _, (poses, st, kf_of, switched) = jax.lax.scan(step, carry0, (depth[1:], exclude[1:], ts))
+    rest = jax.tree.map(lambda a: a[1:], frames)
+    _, (poses, st, kf_of, switched) = jax.lax.scan(step, carry0, (rest, ts))
 
     def with_first(first_val, rest):
         return jnp.concatenate([jnp.asarray(first_val, rest.dtype)[None], rest], axis=0)

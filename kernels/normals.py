@@ -53,36 +53,28 @@ def grid_normals(
     differs from the cell's by more than `max_jump_rel` of it: a jump means the differences straddle
     an occlusion edge and the cross product would describe no surface. The outer ring is invalid.
     """
-    p = jnp.pad(points, ((0, 0), (1, 1), (1, 1)))
-    m = jnp.pad(valid, ((1, 1), (1, 1)))
-    right, left = p[:, 1:-1, 2:], p[:, 1:-1, :-2]
-    down, up = p[:, 2:, 1:-1], p[:, :-2, 1:-1]
-    du = right - left
-    dv = down - up
-    n = jnp.stack(
-        [
-            du[1] * dv[2] - du[2] * dv[1],
-            du[2] * dv[0] - du[0] * dv[2],
-            du[0] * dv[1] - du[1] * dv[0],
-        ]
-    )
-    norm2 = jnp.sum(n * n, axis=0)
-    z = points[2]
-    jump = max_jump_rel * z
-    ok = (
-        valid
-        & m[1:-1, 2:]
-        & m[1:-1, :-2]
-        & m[2:, 1:-1]
-        & m[:-2, 1:-1]
-        & (jnp.abs(right[2] - z) <= jump)
-        & (jnp.abs(left[2] - z) <= jump)
-        & (jnp.abs(down[2] - z) <= jump)
-        & (jnp.abs(up[2] - z) <= jump)
-        & (norm2 > 0)
-    )
+    # Differences are taken on the interior by plain slices of each plane and the result padded
+    # once: padding the stacked [3, h, w] input first made XLA's CPU backend about 1.5 times slower.
+    x, y, z = points[0], points[1], points[2]
+    h, w = z.shape
+
+    def at(a: Array, di: int, dj: int) -> Array:
+        return a[1 + di : h - 1 + di, 1 + dj : w - 1 + dj]
+
+    dux, duy, duz = (at(a, 0, 1) - at(a, 0, -1) for a in (x, y, z))
+    dvx, dvy, dvz = (at(a, 1, 0) - at(a, -1, 0) for a in (x, y, z))
+    nx = duy * dvz - duz * dvy
+    ny = duz * dvx - dux * dvz
+    nz = dux * dvy - duy * dvx
+    norm2 = nx * nx + ny * ny + nz * nz
+    zc = at(z, 0, 0)
+    jump = max_jump_rel * zc
+    ok = at(valid, 0, 0) & (norm2 > 0)
+    for di, dj in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+        ok = ok & at(valid, di, dj) & (jnp.abs(at(z, di, dj) - zc) <= jump)
     inv = jnp.where(ok, 1.0 / jnp.sqrt(jnp.where(ok, norm2, 1.0)), 0.0).astype(points.dtype)
     # Facing the camera means n . p < 0; flip the ones the cross product's handedness got wrong.
-    facing = jnp.sum(n * points, axis=0)
+    facing = nx * at(x, 0, 0) + ny * at(y, 0, 0) + nz * zc
     inv = jnp.where(facing > 0, -inv, inv)
-    return n * inv[None], ok
+    n = jnp.stack([nx * inv, ny * inv, nz * inv])
+    return jnp.pad(n, ((0, 0), (1, 1), (1, 1))), jnp.pad(ok, ((1, 1), (1, 1)))
