@@ -738,6 +738,7 @@ def _add_distractors(plan: Plan, rng, clutter, used_colours, keep_out, new_objec
     }[clutter]
     free_targets = [t for t in targets if t.kind in ("box", "cylinder", "bottle")]
     hand_pts = _hand_sweep(plan)
+    sight = _hand_sight(plan)
 
     def fits(o: ObjectSpec) -> bool:
         others = plan.objects[: plan.object_poses.shape[0]]
@@ -752,7 +753,11 @@ def _add_distractors(plan: Plan, rng, clutter, used_colours, keep_out, new_objec
         if any(np.linalg.norm(o.pose[:2, 3] - k[:2]) < o.footprint + k[2] for k in keep_out):
             return False
         d = np.linalg.norm(hand_pts[:, :2] - o.pose[:2, 3], axis=1)
-        return not np.any((d < o.footprint + 0.025) & (hand_pts[:, 2] < height))
+        if np.any((d < o.footprint + 0.025) & (hand_pts[:, 2] < height)):
+            return False
+        # Only a behind-the-path distractor may meet the hand in the image: elsewhere a hand
+        # passing in front of an object would look like contact without being labelled so.
+        return o.behind_path or not _meets_in_image(sight, o, height)
 
     def commit(o: ObjectSpec) -> None:
         poses = np.broadcast_to(o.pose, (1, plan.num_frames, 4, 4))
@@ -765,9 +770,9 @@ def _add_distractors(plan: Plan, rng, clutter, used_colours, keep_out, new_objec
             if xy is None:
                 continue
             _place(o, xy, rng.uniform(-0.6, 0.6))
+            for k, v in flags.items():
+                setattr(o, k, v)
             if fits(o):
-                for k, v in flags.items():
-                    setattr(o, k, v)
                 commit(o)
                 return
         plan.objects.pop()
@@ -811,6 +816,48 @@ def _hand_sweep(plan: Plan) -> np.ndarray:
     for tips in local.values():
         pts.append(np.einsum("tij,tj->ti", rot, np.array(tips)) + pos)
     return np.concatenate(pts)
+
+
+# Angular margin (radians, about 5 px of a 424 px wide frame) by which a distractor must clear the
+# hand and forearm in the image.
+_SIGHT_MARGIN = 0.015
+
+
+def _hand_sight(plan: Plan) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per frame: the eye [T, 3], points of the hand and forearm [T, P, 3] and their radii [P]."""
+    from egoloc_jax.synth.hand import tip_targets
+
+    s = plan.hand_scale
+    rot, pos = plan.hand_pose[:, :3, :3], plan.hand_pose[:, :3, 3]
+    pts = [pos, np.einsum("tij,j->ti", rot, np.array([0.0, 0.05, 0.0]) * s) + pos]
+    radii = [0.03 * s, 0.05 * s]
+    for f in (0.25, 0.5, 0.75, 1.0):
+        pts.append(pos + f * (plan.elbow - pos))
+        radii.append(0.024 * s)
+    names = ("thumb", "index", "middle", "ring", "little")
+    tips = np.zeros((plan.num_frames, len(names), 3))
+    for t in range(plan.num_frames):
+        local = tip_targets(plan.aperture[t], plan.grip[t], s, plan.grasp_depth[t])
+        tips[t] = [local[n] for n in names]
+    for j in range(len(names)):
+        pts.append(np.einsum("tij,tj->ti", rot, tips[:, j]) + pos)
+        radii.append(0.014 * s)
+    return plan.cam_to_world[:, :3, 3], np.stack(pts, axis=1), np.array(radii)
+
+
+def _meets_in_image(sight, o: ObjectSpec, height: float) -> bool:
+    """Whether the hand or forearm comes near the object in the image in any frame."""
+    eye, pts, radii = sight
+    centre = o.pose[:3, 3]
+    obj = np.array([centre + np.array([0.0, 0.0, z]) for z in np.linspace(0.0, height - 0.03, 4)])
+    to_obj = obj[None] - eye[:, None]  # [T, Q, 3]
+    to_hand = pts - eye[:, None]  # [T, P, 3]
+    d_obj = np.linalg.norm(to_obj, axis=2)
+    d_hand = np.linalg.norm(to_hand, axis=2)
+    cos = np.einsum("tqc,tpc->tqp", to_obj, to_hand) / (d_obj[:, :, None] * d_hand[:, None, :])
+    angle = np.arccos(np.clip(cos, -1.0, 1.0))
+    reach = o.footprint / d_obj[:, :, None] + radii / d_hand[:, None, :] + _SIGHT_MARGIN
+    return bool(np.any(angle < reach))
 
 
 def _behind_spot(plan: Plan, rng) -> np.ndarray | None:
