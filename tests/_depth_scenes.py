@@ -30,6 +30,13 @@ _BOXES = (
     (np.array([0.75, 0.2, 0.2]), np.array([1.0, 1.5, 0.6])),  # a cabinet against the right wall
 )
 
+# A view that constrains translation weakly along x: the desk top and the front wall (their
+# intersection runs along x) and one small box, as in a DeskTIL clip looking at a desk corner.
+DESK_AND_WALL = (
+    (_PLANES[1],),
+    (_BOXES[0], (np.array([0.05, 0.6, 0.9]), np.array([0.12, 0.75, 0.97]))),
+)
+
 
 @dataclass(frozen=True)
 class Noise:
@@ -84,8 +91,12 @@ def render_depth(
     spheres: tuple[tuple[np.ndarray, float], ...] = (),
     noise: Noise | None = None,
     rng: np.random.Generator | None = None,
+    planes: tuple = _PLANES,
+    boxes: tuple = _BOXES,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Depth [H, W] float32 metres (0 = no reading) and a label map (-1 none, 0 room, 1 sphere)."""
+    """Depth [H, W] float32 metres (0 = no reading) and a label map (-1 none, 0 room, 1 sphere).
+
+    planes and boxes replace the default room (see DESK_AND_WALL)."""
     k = default_intrinsics(width, height) if intrinsics is None else np.asarray(intrinsics)
     fx, fy, cx, cy = k
     uu, vv = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
@@ -95,14 +106,14 @@ def render_depth(
     best = np.full((height, width), np.inf)
     label = np.full((height, width), -1, dtype=np.int32)
     with np.errstate(divide="ignore", invalid="ignore"):
-        for n, dist in _PLANES:
+        for n, dist in planes:
             denom = d @ n
             t = (dist - n @ org) / denom
             t = np.where((t > 1e-6) & np.isfinite(t), t, np.inf)
             hit = t < best
             best = np.where(hit, t, best)
             label[hit] = 0
-        for lo, hi in _BOXES:
+        for lo, hi in boxes:
             t1 = (lo - org) / d
             t2 = (hi - org) / d
             tmin = np.nanmax(np.minimum(t1, t2), axis=-1)
@@ -191,14 +202,18 @@ def render_sequence(
     seed: int = 0,
     noise: Noise | None = None,
     scale: float = 1.0,
+    scene: tuple | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Depth stack [T, H, W] float32, true poses [T, 4, 4] (frame t -> frame 0), intrinsics [4]."""
+    """Depth stack [T, H, W] float32, true poses [T, 4, 4] (frame t -> frame 0), intrinsics [4].
+
+    scene: (planes, boxes) in place of the default room, e.g. DESK_AND_WALL."""
+    extra = {} if scene is None else {"planes": scene[0], "boxes": scene[1]}
     traj = head_trajectory(num_frames, fps, seed=seed, scale=scale)
     rng = np.random.default_rng(seed + 1)
     k = default_intrinsics(width, height)
     depths = np.stack(
         [
-            render_depth(traj[i], width, height, k, noise=noise, rng=rng)[0]
+            render_depth(traj[i], width, height, k, noise=noise, rng=rng, **extra)[0]
             for i in range(num_frames)
         ]
     )

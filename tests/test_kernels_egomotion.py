@@ -7,8 +7,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from _depth_scenes import Noise, pose_errors, render_sequence
+from _depth_scenes import DESK_AND_WALL, Noise, pose_errors, render_sequence
 from egoloc_jax.kernels.egomotion import EgomotionConfig, egomotion_batch, egomotion_clip
+from egoloc_jax.kernels.icp import IcpConfig
 
 W, H, T = 160, 120, 40
 _clip = jax.jit(egomotion_clip, static_argnames="config")
@@ -19,14 +20,28 @@ def seq() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return render_sequence(T, W, H, fps=30, seed=3, noise=Noise())
 
 
-def _run(depth: np.ndarray, k: np.ndarray, length: int | None = None):
+def _run(depth: np.ndarray, k: np.ndarray, length: int | None = None, config=EgomotionConfig()):
     n = depth.shape[0] if length is None else length
     return _clip(
         jnp.asarray(depth),
         jnp.asarray(k, jnp.float32),
         jnp.asarray(n, jnp.int32),
         jnp.zeros(depth.shape, bool),
+        config=config,
     )
+
+
+def test_motion_prior_stops_sliding_along_a_desk_and_a_wall() -> None:
+    # Desk and wall meet along x: point-to-plane ICP sees almost nothing of x and, without the
+    # prior, slides there by metres over 40 frames at 5 fps; the weak prior holds it.
+    depth, poses, k = render_sequence(
+        T, W, H, fps=5, seed=3, noise=Noise(), scale=0.3, scene=DESK_AND_WALL
+    )
+    te, _ = pose_errors(np.asarray(_run(depth, k).poses, np.float64), poses)
+    free = EgomotionConfig(icp=IcpConfig(prior_trans=0.0))
+    te_free, _ = pose_errors(np.asarray(_run(depth, k, config=free).poses, np.float64), poses)
+    assert te[-1] < 0.03 and te.max() < 0.1, te
+    assert te_free[-1] > 10 * te[-1], (te_free[-1], te[-1])
 
 
 def test_drift_is_no_worse_than_open3d(seq) -> None:
@@ -94,11 +109,12 @@ def test_batch_matches_single_clips_and_does_not_retrace(seq) -> None:
         traces.append(1)
         return egomotion_batch(*a, config=config)
 
-    cfg = EgomotionConfig(keyframe_every=8)
+    # Full-length clips and the default config, so the single-clip runs reuse _clip's compile.
+    cfg = EgomotionConfig()
     batched = jax.jit(counted, static_argnames="config")
-    d = jnp.asarray(np.stack([depth[:12], depth[20:32]]))
+    d = jnp.asarray(np.stack([depth, depth[::-1]]))
     kk = jnp.broadcast_to(jnp.asarray(k, jnp.float32), (2, 4))
-    lengths = jnp.asarray([12, 9], jnp.int32)
+    lengths = jnp.asarray([T, 29], jnp.int32)
     ex = jnp.zeros(d.shape, bool)
     res = batched(d, kk, lengths, ex, config=cfg)
     for b in range(2):
