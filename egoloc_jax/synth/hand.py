@@ -23,7 +23,7 @@ GRASP_POINT = np.array([-0.030, 0.108, -0.052])
 _PALM_FRONT = 0.094  # forward edge of the palm and knuckles (hand y)
 # Gap between the knuckles and the object held: enough that the palm does not meet the object's
 # outline in the image while the fingers are still open.
-PALM_CLEARANCE = 0.022
+PALM_CLEARANCE = 0.035
 
 
 def grasp_point(depth: float, scale: float = 1.0) -> np.ndarray:
@@ -38,7 +38,7 @@ def grasp_point(depth: float, scale: float = 1.0) -> np.ndarray:
 
 FOREARM_RADIUS = 0.021
 OPEN_GAP = 0.034  # metres each tip moves out when the hand is fully open
-THUMB_OPEN = (-0.024, -0.085, 0.016)  # metres the thumb tip moves when fully open
+THUMB_OPEN = (0.0, -0.110, 0.020)  # metres the thumb tip moves when fully open
 THUMB_LEAD = 1.7  # the thumb is fully open from aperture 1 / THUMB_LEAD
 TIP_OVERLAP = 0.35  # of a tip radius: the tip presses slightly into the surface it touches
 
