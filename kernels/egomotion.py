@@ -34,7 +34,8 @@ __all__ = [
 def _default_icp() -> IcpConfig:
     # A weak translation prior toward the last pose: on the DeskTIL-like corpus (desk and wall
     # planes, 5 fps) it took the mean final drift from about 250 mm to about 3 mm (IcpConfig).
-    return IcpConfig(prior_trans=0.003)
+    # With the prior, 3 + 3 iterations drift as little as 4 + 4 there, for about 15% less time.
+    return IcpConfig(levels=((8, 3, 0.10), (4, 3, 0.03)), prior_trans=0.003)
 
 
 @dataclass(frozen=True)
