@@ -75,9 +75,13 @@ class PerceptionParams:
     long_touch_fraction: float = 0.22
     # Where skin meets an object, the rendering's antialiasing and the crop's enlargement leave a
     # band of blended colour, neither skin nor object, several pixels wide in an enlarged crop.
-    # Blends of two saturated colours stay saturated, while a real gap shows the neutral desk or
-    # wall: skin reaches through saturated unclassified pixels, at most this far (per 480 px).
-    bridge_sat_min: float = 0.3
+    # A blend of skin and an object colour keeps some saturation (even for a complementary blue),
+    # while a real gap shows the neutral desk or wall: skin reaches through unclassified pixels
+    # that are not neutral (and not so dark that their hue is noise), at most this far (per
+    # 480 px). A gap of one source pixel can be bridged; that is not a gap a viewer would trust.
+    bridge_sat_min: float = 0.15
+    bridge_val_min: float = 0.25
+    bridge_min_scale: float = 0.5
     bridge_px: float = 10.0
     # Pictures are judged at most this large (short side): a VLM sees a downscaled image too, the
     # discriminator's crops arrive enlarged, and the cost grows with the pixel count.
@@ -175,11 +179,17 @@ def _bridged(
     image_bgr: np.ndarray, skin: np.ndarray, objects: np.ndarray, p: PerceptionParams, scale: float
 ) -> np.ndarray:
     """Skin grown through the blended band where it meets an object (uint8 mask)."""
-    sat = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV_FULL)[..., 1]
-    band = ((sat >= round(p.bridge_sat_min * 255)) & (objects < 0) & ~skin).astype(np.uint8)
+    hsv = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV_FULL)
+    tinted = (hsv[..., 1] >= round(p.bridge_sat_min * 255)) & (
+        hsv[..., 2] >= round(p.bridge_val_min * 255)
+    )
+    band = (tinted & (objects < 0) & ~skin).astype(np.uint8)
     grown = skin.astype(np.uint8)
     step = np.ones((3, 3), np.uint8)
-    for _ in range(max(1, round(p.bridge_px * scale))):
+    # In small pictures (grid tiles, low-resolution frames) the blend is a pixel or two, which the
+    # touch radius covers, while JPEG's colour bleed tints a narrow real gap: no bridge there.
+    steps = round(p.bridge_px * scale) if scale >= p.bridge_min_scale else 0
+    for _ in range(steps):
         grown = cv2.dilate(grown, step) & (band | grown)
     return grown
 
