@@ -7,15 +7,11 @@ import re
 import pytest
 
 from egoloc_jax.prompts import (
-    CHECKER_SCHEMA,
-    DISCRIMINATOR_SCHEMA,
     ROLES,
     PromptError,
     available_versions,
-    contract_role,
     load_prompt,
     parse_prompt,
-    schema_for,
 )
 
 GRID = {"rows": 2, "cols": 2, "n_tiles": 4}
@@ -166,26 +162,20 @@ def test_parse_prompt_rejects_bad_file_names():
         parse_prompt(GOOD, "painter.v1.txt")
 
 
-def test_schemas_match_the_contract():
-    assert DISCRIMINATOR_SCHEMA["properties"]["answer"]["enum"] == [
-        "contact",
-        "separation",
-        "neither",
-    ]
-    assert CHECKER_SCHEMA["properties"]["answer"]["enum"] == ["yes", "no"]
-    loc = schema_for("localizer", n_tiles=9)
+def test_answer_schemas_match_the_contract():
+    """The orchestrator's schemas are the ones sent: strict, reasoning first, as the contract says."""
+    from egoloc_jax.orchestrator.schemas import (
+        CHECKER_SCHEMA,
+        DISCRIMINATOR_SCHEMA,
+        localizer_schema,
+    )
+
+    disc = dict(DISCRIMINATOR_SCHEMA.json_schema)
+    assert disc["properties"]["answer"]["enum"] == ["contact", "separation", "neither"]
+    assert dict(CHECKER_SCHEMA.json_schema)["properties"]["answer"]["enum"] == ["yes", "no"]
+    loc = dict(localizer_schema(9).json_schema)
     assert loc["properties"]["frame"] == {"type": "integer", "minimum": 1, "maximum": 9}
-    assert schema_for("localizer_second_round", n_tiles=16)["properties"]["frame"]["maximum"] == 16
-    for role in ROLES:
-        s = schema_for(role, n_tiles=4)
-        # Strict mode: every property required, nothing else allowed.
-        assert s["additionalProperties"] is False and set(s["required"]) == set(s["properties"])
-        assert s["required"][0] == "reasoning"  # reasoning first: the chain of thought comes first
-    assert contract_role("localizer_second_round") == "localizer"
-    # Fresh copies: editing one never leaks into the next.
-    schema_for("checker")["properties"]["answer"]["enum"].append("maybe")
-    assert schema_for("checker")["properties"]["answer"]["enum"] == ["yes", "no"]
-    with pytest.raises(ValueError, match="n_tiles"):
-        schema_for("localizer")
-    with pytest.raises(ValueError, match="role"):
-        schema_for("judge")
+    for schema in (disc, dict(CHECKER_SCHEMA.json_schema), loc):
+        assert schema["additionalProperties"] is False
+        assert set(schema["required"]) == set(schema["properties"])
+        assert schema["required"][0] == "reasoning"  # the chain of thought comes first

@@ -10,9 +10,10 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from egoloc_jax.orchestrator.schemas import CHECKER_SCHEMA, DISCRIMINATOR_SCHEMA, localizer_schema
 
 from egoloc_jax.io.types import HandFrame
-from egoloc_jax.prompts import contract_role, load_prompt, schema_for
+from egoloc_jax.prompts import load_prompt
 from egoloc_jax.simvlm import ErrorModel, judge_request, parse_request
 from egoloc_jax.simvlm import image_tokens as sim_image_tokens
 from egoloc_jax.synth.palette import DESK, OBJECT_COLOURS, SKIN, WALL
@@ -57,15 +58,20 @@ def ask(role: str, prompt, **fields):
         {"type": "image_url", "image_url": {"url": im.data_url(), "detail": im.detail}}
         for im in prompt.images
     ]
+    name = "localizer" if role.startswith("localizer") else role
+    schema = {
+        "discriminator": DISCRIMINATOR_SCHEMA,
+        "checker": CHECKER_SCHEMA,
+    }.get(name) or localizer_schema(fields.get("n_tiles"))
     body = {
         "model": "sim",
         "messages": [{"role": "system", "content": system}, {"role": "user", "content": content}],
         "response_format": {
             "type": "json_schema",
             "json_schema": {
-                "name": contract_role(role),
+                "name": name,
                 "strict": True,
-                "schema": schema_for(role, n_tiles=fields.get("n_tiles")),
+                "schema": dict(schema.json_schema),
             },
         },
     }

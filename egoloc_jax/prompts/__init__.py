@@ -1,4 +1,5 @@
-"""Versioned text prompts of the three VLM roles and their answer schemas (docs/visual_prompts.md)."""
+"""Versioned text prompts of the three VLM roles (docs/visual_prompts.md); the answer schemas are the
+orchestrator's (egoloc_jax.orchestrator.schemas)."""
 
 from egoloc_jax.prompts.loader import (
     PLACEHOLDERS,
@@ -10,26 +11,14 @@ from egoloc_jax.prompts.loader import (
     load_prompt,
     parse_prompt,
 )
-from egoloc_jax.prompts.schemas import (
-    CHECKER_SCHEMA,
-    DISCRIMINATOR_SCHEMA,
-    LOCALIZER_SCHEMA,
-    contract_role,
-    schema_for,
-)
 
 __all__ = [
-    "CHECKER_SCHEMA",
-    "DISCRIMINATOR_SCHEMA",
-    "LOCALIZER_SCHEMA",
     "PLACEHOLDERS",
     "ROLES",
     "TRANSITIONS",
     "Prompt",
     "PromptError",
     "available_versions",
-    "contract_role",
     "load_prompt",
     "parse_prompt",
-    "schema_for",
 ]

@@ -14,6 +14,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from egoloc_jax.orchestrator.schemas import CHECKER_SCHEMA, DISCRIMINATOR_SCHEMA, LOCALIZER_SCHEMA
 from egoloc_jax.synth import palette
 
 __all__ = [
@@ -120,31 +121,9 @@ def compose_grid(tiles: Sequence[np.ndarray], rows: int, cols: int, gutter: int 
     return grid
 
 
+# The schemas the pipeline sends, so the painted requests have the same shape as real ones.
 _SCHEMAS: dict[str, dict[str, Any]] = {
-    "discriminator": {
-        "type": "object",
-        "properties": {
-            "reasoning": {"type": "string"},
-            "answer": {"type": "string", "enum": ["contact", "separation", "neither"]},
-        },
-        "required": ["reasoning", "answer"],
-        "additionalProperties": False,
-    },
-    "localizer": {
-        "type": "object",
-        "properties": {"reasoning": {"type": "string"}, "frame": {"type": "integer"}},
-        "required": ["reasoning", "frame"],
-        "additionalProperties": False,
-    },
-    "checker": {
-        "type": "object",
-        "properties": {
-            "reasoning": {"type": "string"},
-            "answer": {"type": "string", "enum": ["yes", "no"]},
-        },
-        "required": ["reasoning", "answer"],
-        "additionalProperties": False,
-    },
+    s.name: dict(s.json_schema) for s in (DISCRIMINATOR_SCHEMA, LOCALIZER_SCHEMA, CHECKER_SCHEMA)
 }
 
 
