@@ -169,39 +169,51 @@ def _prefetch(iterator: Iterator, depth: int) -> Iterator:
         yield item
 
 
+def _record(clip: MotionInputs, i: int, dyn, mode: str, **trajectory) -> ClipMotion:
+    """One clip's record from row i of a batch's dynamics; `trajectory` holds the mode's arrays."""
+    n = clip.length
+    return ClipMotion(
+        name=clip.name,
+        mode=mode,
+        status="ok",
+        error=None,
+        fps=clip.fps,
+        num_frames=n,
+        speed=dyn.speed[i][:n],
+        speed_smooth=dyn.speed_smooth[i][:n],
+        minima=dyn.minima_t[i][dyn.minima_mask[i]],
+        candidates=dyn.candidates[i],
+        weights=np.where(dyn.candidate_mask[i], dyn.weights[i], 0.0),
+        used_uniform=bool(dyn.used_uniform[i]),
+        **trajectory,
+    )
+
+
 def _records_3d(batch: list[MotionInputs], out) -> list[ClipMotion]:
     wrist_cam, _, traj, ego_out, dyn = jax.device_get(out)
     records = []
     for i, clip in enumerate(batch):
         n = clip.length
-        pose_failed = int(ego_out.status.num_failed[i])
+        flags = {
+            "dynamics_status": int(dyn.status[i]),
+            "registration_failed_pairs": int(ego_out.status.num_failed[i]),
+            "registration_ok": bool(ego_out.status.ok[i]),
+            "keyframes": int(ego_out.status.num_keyframes[i]),
+            "wrist_valid_frames": int(np.sum(traj.valid[i][:n])),
+            "intrinsics_guessed": clip.intrinsics_guessed,
+        }
         records.append(
-            ClipMotion(
-                name=clip.name,
-                mode="3d",
-                status="ok",
-                error=None,
-                fps=clip.fps,
-                num_frames=n,
+            _record(
+                clip,
+                i,
+                dyn,
+                "3d",
                 wrist_uv=clip.wrist_uv[:n],
                 wrist_cam=wrist_cam[i][:n],
                 wrist_global=traj.points[i][:n],
                 wrist_interpolated=traj.interpolated[i][:n],
                 poses=ego_out.poses[i][:n],
-                speed=dyn.speed[i][:n],
-                speed_smooth=dyn.speed_smooth[i][:n],
-                minima=dyn.minima_t[i][dyn.minima_mask[i]],
-                candidates=dyn.candidates[i],
-                weights=np.where(dyn.candidate_mask[i], dyn.weights[i], 0.0),
-                used_uniform=bool(dyn.used_uniform[i]),
-                flags={
-                    "dynamics_status": int(dyn.status[i]),
-                    "registration_failed_pairs": pose_failed,
-                    "registration_ok": bool(ego_out.status.ok[i]),
-                    "keyframes": int(ego_out.status.num_keyframes[i]),
-                    "wrist_valid_frames": int(np.sum(traj.valid[i][:n])),
-                    "intrinsics_guessed": clip.intrinsics_guessed,
-                },
+                flags=flags,
             )
         )
     return records
@@ -213,31 +225,24 @@ def _records_2d(batch: list[MotionInputs], out) -> list[ClipMotion]:
     for i, clip in enumerate(batch):
         n = clip.length
         nan3 = np.full((n, 3), np.nan, np.float32)
+        flags = {
+            "dynamics_status": int(dyn.status[i]),
+            "wrist_valid_frames": int(np.sum(clip.wrist_valid[:n])),
+            "intrinsics_guessed": clip.intrinsics_guessed,
+            "no_depth": True,
+        }
         records.append(
-            ClipMotion(
-                name=clip.name,
-                mode="2d",
-                status="ok",
-                error=None,
-                fps=clip.fps,
-                num_frames=n,
+            _record(
+                clip,
+                i,
+                dyn,
+                "2d",
                 wrist_uv=np.asarray(traj.points[i][:n]),
                 wrist_cam=nan3,
                 wrist_global=nan3,
                 wrist_interpolated=traj.interpolated[i][:n],
                 poses=np.broadcast_to(np.eye(4, dtype=np.float32), (n, 4, 4)).copy(),
-                speed=dyn.speed[i][:n],
-                speed_smooth=dyn.speed_smooth[i][:n],
-                minima=dyn.minima_t[i][dyn.minima_mask[i]],
-                candidates=dyn.candidates[i],
-                weights=np.where(dyn.candidate_mask[i], dyn.weights[i], 0.0),
-                used_uniform=bool(dyn.used_uniform[i]),
-                flags={
-                    "dynamics_status": int(dyn.status[i]),
-                    "wrist_valid_frames": int(np.sum(clip.wrist_valid[:n])),
-                    "intrinsics_guessed": clip.intrinsics_guessed,
-                    "no_depth": True,
-                },
+                flags=flags,
             )
         )
     return records
