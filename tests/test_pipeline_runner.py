@@ -59,6 +59,7 @@ def test_run_is_well_formed_resumable_and_blind_to_ground_truth(
     # Resume: every clip-trial is done, so nothing runs and the server hears nothing.
     again = run_corpus(corpus, tmp_path / "run", vlm=VLMEndpoint(sim_log=log), options=options)
     assert again.clip_trials_done == 0 and again.clip_trials_skipped == 6
+    assert again.motion.clips == 0  # finished clips do not go through the motion stage again
     assert len([e for e in read_log(log) if e.get("status") == 200]) == len(answered)
 
     # The same run on a copy without annotations.json and gt/ gives identical results.

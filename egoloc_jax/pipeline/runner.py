@@ -336,6 +336,12 @@ async def run_corpus_async(
             for entry in _entries(corpus):
                 clip_dirs[entry.name] = entry.path
                 summary.clips += 1
+                # A resumed run skips the motion stage of clips whose every trial is done.
+                if all(run.results.is_done(entry.name, t) for t in range(options.trials)):
+                    summary.clip_trials_skipped += options.trials
+                    if entry.reader is not None:
+                        entry.reader.close()
+                    continue
                 yield entry
 
         try:
