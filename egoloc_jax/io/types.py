@@ -12,19 +12,14 @@ from typing import Any
 
 import numpy as np
 
+from egoloc_jax.errors import FileFieldError
+
 CLIP_FORMAT = "egoloc-clip/1"
 HANDS_FORMAT = "egoloc-hands/1"
 
 
-class ClipFormatError(ValueError):
+class ClipFormatError(FileFieldError):
     """A clip violates the format. It names the file and the field at fault."""
-
-    def __init__(self, file: str, field: str | None, message: str) -> None:
-        self.file = str(file)
-        self.field = field
-        self.message = message
-        where = f"{self.file}: {field}" if field else self.file
-        super().__init__(f"{where}: {message}")
 
 
 @dataclass(frozen=True)

@@ -27,6 +27,8 @@ from importlib import resources
 from types import MappingProxyType
 from typing import Any
 
+from egoloc_jax.errors import FileFieldError
+
 ROLES = ("discriminator", "localizer", "localizer_second_round", "checker")
 TRANSITIONS = ("contact", "separation")
 PLACEHOLDERS = frozenset({"transition", "rows", "cols", "n_tiles", "rejected_tile"})
@@ -48,15 +50,8 @@ __all__ = [
 ]
 
 
-class PromptError(ValueError):
+class PromptError(FileFieldError):
     """A prompt file or a render call is wrong. It names the file and the field at fault."""
-
-    def __init__(self, file: str, field: str | None, message: str) -> None:
-        self.file = str(file)
-        self.field = field
-        self.message = message
-        where = f"{self.file}: {field}" if field else self.file
-        super().__init__(f"{where}: {message}")
 
 
 @dataclass(frozen=True)
