@@ -8,7 +8,7 @@ from egoloc_jax.orchestrator import Orchestrator, OrchestratorConfig
 from egoloc_jax.io.types import HandFrame
 from egoloc_jax.pipeline.config import MethodConfig
 from egoloc_jax.pipeline.localize import AnchorPool, localize_minima
-from egoloc_jax.pipeline.vlm_roles import FrameCache, OrchestratedRoles, RolePrompts
+from egoloc_jax.pipeline.vlm_roles import ClipFrames, OrchestratedRoles, RolePrompts
 from egoloc_jax.simvlm import SimVLMConfig, SimVLMServer
 from egoloc_jax.simvlm.scenes import draw_hand_scene
 
@@ -43,7 +43,7 @@ async def test_perfect_simulated_judge_localizes_both_transitions(tmp_path: Path
         async with Orchestrator(config) as orch:
             roles = OrchestratedRoles(
                 orch,
-                FrameCache(lambda t: frames[t], FRAMES),
+                ClipFrames(lambda t: frames[t], FRAMES, key="painted"),
                 hands,
                 clip_id="painted",
                 trial=0,

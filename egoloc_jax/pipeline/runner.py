@@ -39,7 +39,7 @@ from egoloc_jax.orchestrator import BudgetExhausted, BudgetLimits, Orchestrator,
 from egoloc_jax.pipeline.config import MethodConfig
 from egoloc_jax.pipeline.localize import localize_minima
 from egoloc_jax.pipeline.results import ResultsFile
-from egoloc_jax.pipeline.vlm_roles import FrameCache, OrchestratedRoles, RolePrompts
+from egoloc_jax.pipeline.vlm_roles import ClipFrames, OrchestratedRoles, RolePrompts
 
 __all__ = ["RunOptions", "RunSummary", "VLMEndpoint", "run_corpus", "run_corpus_async"]
 
@@ -205,7 +205,7 @@ class _Run:
             if motion.status != "ok":
                 raise RuntimeError(motion.error or "motion stage failed")
             reader = open_clip(clip_dir)
-            frames = FrameCache(reader.read_rgb, reader.num_frames)
+            frames = ClipFrames(reader.read_rgb, reader.num_frames, key=str(clip_dir.resolve()))
             save_dir = (
                 self.out / "prompts" / motion.name / f"trial{trial}"
                 if self.options.save_prompts

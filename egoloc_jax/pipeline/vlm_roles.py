@@ -12,8 +12,6 @@ asked without a negative example, is a new request (a new cache key) rather than
 from __future__ import annotations
 
 import asyncio
-import threading
-from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from egoloc_jax.io.types import HandFrame
+from egoloc_jax.io.video import SHARED_FRAME_CACHE, FrameCache
 from egoloc_jax.orchestrator import DecodingParams, ImagePart, Orchestrator, Role, VLMRequest
 from egoloc_jax.orchestrator.schemas import localizer_schema
 from egoloc_jax.pipeline.config import MethodConfig
@@ -37,35 +36,38 @@ from egoloc_jax.visual import (
 )
 from egoloc_jax.visual.window import Window
 
-__all__ = ["FrameCache", "OrchestratedRoles", "RolePrompts"]
+__all__ = ["ClipFrames", "OrchestratedRoles", "RolePrompts"]
 
 
-class FrameCache(Sequence[np.ndarray]):
-    """A clip's RGB frames, decoded on first use and kept in a small LRU.
+class ClipFrames(Sequence[np.ndarray]):
+    """A clip's RGB frames as a sequence, decoded on first use.
 
-    A grid and its neighbours reuse the same few frames, so a clip in flight holds only those.
+    Decoded frames live in the process-wide, byte-budgeted frame cache of egoloc_jax.io, keyed by
+    `key`: a grid and its neighbours reuse the same few frames, and thousands of clips in flight
+    share one memory budget instead of each holding its own.
     """
 
-    def __init__(self, read: Callable[[int], np.ndarray], num_frames: int, capacity: int = 48):
+    def __init__(
+        self,
+        read: Callable[[int], np.ndarray],
+        num_frames: int,
+        *,
+        key: str,
+        cache: FrameCache = SHARED_FRAME_CACHE,
+    ) -> None:
         self._read = read
         self._len = num_frames
-        self._capacity = capacity
-        self._frames: OrderedDict[int, np.ndarray] = OrderedDict()
-        self._lock = threading.Lock()
+        self._key = f"rgb-view:{key}"
+        self._cache = cache
 
     def __len__(self) -> int:
         return self._len
 
     def __getitem__(self, t: int) -> np.ndarray:  # type: ignore[override]
-        with self._lock:
-            if t in self._frames:
-                self._frames.move_to_end(t)
-                return self._frames[t]
-        frame = self._read(t)
-        with self._lock:
-            self._frames[t] = frame
-            while len(self._frames) > self._capacity:
-                self._frames.popitem(last=False)
+        frame = self._cache.get((self._key, t))
+        if frame is None:
+            frame = self._read(t)
+            self._cache.put((self._key, t), frame)
         return frame
 
 
