@@ -50,7 +50,14 @@ from egoloc_jax.pipeline.config import MethodConfig
 from egoloc_jax.pipeline.results import ResultsFile
 from egoloc_jax.pipeline.vlm_roles import ClipFrames, OrchestratedRoles, RolePrompts
 
-__all__ = ["RunOptions", "RunSummary", "VLMEndpoint", "run_corpus", "run_corpus_async"]
+__all__ = [
+    "RunOptions",
+    "RunSummary",
+    "VLMEndpoint",
+    "anchor_drawer",
+    "run_corpus",
+    "run_corpus_async",
+]
 
 
 @dataclass(frozen=True)
@@ -167,7 +174,7 @@ def _clip_key(seed: int, trial: int, clip: str) -> jax.Array:
     return jax.random.fold_in(key, zlib.crc32(clip.encode()))
 
 
-def _drawer(seed: int, trial: int, clip: str, n_ac: int):
+def anchor_drawer(seed: int, trial: int, clip: str, n_ac: int):
     """Anchor sampling with exclusion, from the kernel, seeded by (seed, trial, clip)."""
     base = _clip_key(seed, trial, clip)
 
@@ -265,7 +272,7 @@ class _Run:
                 self.options.method,
                 pools=motion.anchor_pools(),
                 roles=roles,
-                draw=_drawer(self.options.seed, trial, motion.name, self.options.method.n_ac),
+                draw=anchor_drawer(self.options.seed, trial, motion.name, self.options.method.n_ac),
                 hands=hands,
                 num_frames=motion.num_frames,
                 fps=motion.fps,
