@@ -134,3 +134,39 @@ async def test_sampler_returning_excluded_candidate_is_an_error() -> None:
     roles = ScriptedRoles(np.zeros(30, dtype=bool))
     with pytest.raises(RuntimeError, match="excluded"):
         await localize_minima(pools, roles, bad, num_frames=30, fps=5.0, config=MethodConfig())
+
+
+async def test_window_stride_spaces_the_frames_at_a_high_frame_rate() -> None:
+    # 30 fps: the contact at 100 is 5 frames after the anchor, outside the consecutive window
+    # (99..102), so a perfect judge sees no change there; a 0.2 s stride (6 frames: 94..112)
+    # straddles it and the localizer's tile is the first frame after it.
+    flags = contact_timeline(300, 105, 300)
+    pools = [AnchorPool(frames=(100,), weights=(1.0,))]
+    plain = await localize_minima(
+        pools,
+        ScriptedRoles(flags),
+        first_available,
+        num_frames=300,
+        fps=30.0,
+        config=MethodConfig(),
+    )
+    assert plain.raw_contact == () and plain.calls[0].frames == (99, 100, 101, 102)
+    strided = await localize_minima(
+        pools,
+        ScriptedRoles(flags),
+        first_available,
+        num_frames=300,
+        fps=30.0,
+        config=MethodConfig(window_stride_s=0.2),
+    )
+    assert strided.calls[0].frames == (94, 100, 106, 112)
+    assert strided.raw_contact == (106,)
+
+
+def test_window_stride_keeps_5_fps_consecutive() -> None:
+    config = MethodConfig(window_stride_s=0.2)
+    assert config.window_stride(5.0) == 1 and config.window_stride(30.0) == 6
+    assert MethodConfig().window_stride(30.0) == 1
+    assert "stride=0.2s" in config.name
+    with pytest.raises(ValueError, match="window_stride_s"):
+        MethodConfig(window_stride_s=-0.1)

@@ -63,3 +63,39 @@ def test_tile_map_and_errors():
         window_frames(10, 2, 10)
     with pytest.raises(ValueError, match="num_frames"):
         window_frames(0, 2, 0)
+
+
+@pytest.mark.parametrize("n_adj", [2, 3, 4])
+@pytest.mark.parametrize("num_frames", [16, 40, 97])
+@pytest.mark.parametrize("stride", [1, 2, 6])
+def test_strided_window_is_on_the_anchors_lattice_and_in_range(n_adj, num_frames, stride):
+    n = n_adj * n_adj
+    for anchor in range(num_frames):
+        w = window_frames(anchor, n_adj, num_frames, stride=stride)
+        steps = {b - a for a, b in zip(w.frames, w.frames[1:], strict=False)}
+        assert len(w.frames) == n and len(steps) == 1
+        step = steps.pop()
+        assert 1 <= step <= stride
+        assert 0 <= w.frames[0] and w.frames[-1] < num_frames
+        assert w.frames[w.anchor_tile - 1] == anchor
+        before, after = (n - 1) // 2, n // 2
+        if stride * before <= anchor < num_frames - stride * after:
+            assert step == stride and w.anchor_tile == before + 1
+        elif stride * (n - 1) < num_frames:
+            assert step == stride  # shifted by whole strides, never narrowed, where it fits
+
+
+def test_stride_one_is_the_consecutive_window():
+    for anchor in range(30):
+        assert window_frames(anchor, 2, 30, stride=1) == window_frames(anchor, 2, 30)
+
+
+def test_strided_window_examples_and_errors():
+    assert window_frames(100, 2, 300, stride=6).frames == (94, 100, 106, 112)
+    assert window_frames(2, 2, 300, stride=6).frames == (2, 8, 14, 20)  # anchor tile 1
+    assert window_frames(299, 2, 300, stride=6).frames == (281, 287, 293, 299)
+    # A clip too short for the span narrows the stride rather than leaving the clip.
+    w = window_frames(5, 2, 10, stride=6)
+    assert w.frames[w.anchor_tile - 1] == 5 and w.frames[-1] < 10
+    with pytest.raises(ValueError, match="stride"):
+        window_frames(5, 2, 10, stride=0)

@@ -40,6 +40,11 @@ class MethodConfig:
     sampling: "3d" (the method; a clip without depth falls back to 2D and says so) or "2d"
         (SASS-2D: image-plane dynamics even when depth exists).
     merge_within_s: transitions of one kind closer than this are one (see pipeline.events).
+    window_stride_s: spacing of the window's frames, in seconds (CLI: --window-stride-s). 0, the
+        default, is the paper's reading of "adjacent frames": consecutive frames, whatever the
+        frame rate. A positive value is an opt-in deviation for high frame rates: the frames are
+        round(window_stride_s * fps) apart (at least 1), so 0.2 keeps 5 fps clips (DeskTIL)
+        consecutive and spaces 30 fps ones (ManiTIL) 6 frames apart (docs/manitil_notes.md).
     """
 
     n_adj: int = 2
@@ -51,6 +56,7 @@ class MethodConfig:
     strategy: Strategy = "egoloc"
     anchors: Anchors = "sass"
     disc_view: DiscView = "boundary"
+    window_stride_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not 1 <= self.n_adj <= 6:
@@ -71,6 +77,8 @@ class MethodConfig:
             raise ValueError(
                 f"disc_view: expected one of {list(DISC_VIEWS)}, got {self.disc_view!r}"
             )
+        if not self.window_stride_s >= 0:
+            raise ValueError(f"window_stride_s must be >= 0, got {self.window_stride_s}")
         if self.strategy == "tpivot" and not 2 <= self.n_adj <= 4:
             raise ValueError(f"n_adj: T-PIVOT takes a 2..4 grid (the paper's), got {self.n_adj}")
         if self.strategy != "egoloc" and (self.anchors != "sass" or self.disc_view != "boundary"):
@@ -84,6 +92,12 @@ class MethodConfig:
 
     def merge_within_frames(self, fps: float) -> int:
         return max(1, round(self.merge_within_s * fps))
+
+    def window_stride(self, fps: float) -> int:
+        """Frames between the window's tiles at this frame rate (1: consecutive, the paper's)."""
+        if self.window_stride_s <= 0:
+            return 1
+        return max(1, round(self.window_stride_s * fps))
 
     @property
     def name(self) -> str:
@@ -105,4 +119,6 @@ class MethodConfig:
             parts.append(f"disc={self.disc_view}")
         if self.feedback != "check+icl":
             parts.append(f"feedback={self.feedback}")
+        if self.window_stride_s > 0:
+            parts.append(f"stride={self.window_stride_s:g}s")
         return " ".join(["EgoLoc", *parts]) if parts else "EgoLoc (N_adj=2)"

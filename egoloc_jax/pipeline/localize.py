@@ -117,6 +117,7 @@ async def localize_minima(
     """Run stages 3 to 8 over every minimum of one clip."""
     calls: list[Exchange] = []
     found: dict[str, list[int]] = {"contact": [], "separation": []}
+    stride = config.window_stride(fps)
     for m, pool in enumerate(pools):
         weights = np.asarray(pool.weights, dtype=np.float64)
         available = weights > 0
@@ -128,7 +129,7 @@ async def localize_minima(
                 raise RuntimeError(f"anchor sampler returned excluded candidate {index}")
             available[index] = False
             anchor = int(pool.frames[index])
-            window = window_frames(anchor, config.n_adj, num_frames)
+            window = window_frames(anchor, config.n_adj, num_frames, stride=stride)
             transition, exchange = await roles.discriminate(minimum=m, anchor=anchor, window=window)
             calls.append(exchange)
             if transition not in ("contact", "separation"):

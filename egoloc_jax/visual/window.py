@@ -10,6 +10,13 @@ Near the ends of the clip the window shifts (keeping its length) to stay inside 
 moves off centre. A clip shorter than N_adj^2 frames shows every frame once, in order, then repeats
 its last frame to fill the grid: the tiles stay in non-decreasing time order, and `frames` (tile k
 holds `frames[k - 1]`) says which tiles are repeats.
+
+"Adjacent" is read as consecutive frames (stride 1), the paper's: its Sec. 3.4 speaks of "consecutive
+visually similar frames", and its uniform fallback spaces anchors by the grid's frame count, so
+that consecutive windows tile the clip. `stride` > 1 is an opt-in deviation for high frame rates
+(a window in seconds rather than frames; docs/manitil_notes.md): tiles are `stride` frames apart,
+on the anchor's lattice, so the anchor is always a tile. Near the ends the window shifts by whole
+strides; where the clip is too short for the span the stride shrinks, down to 1.
 """
 
 from __future__ import annotations
@@ -64,19 +71,28 @@ class Window:
         return {k + 1: f for k, f in enumerate(self.frames)}
 
 
-def window_frames(anchor: int, n_adj: int, num_frames: int) -> Window:
-    """The N_adj^2 frames centred on `anchor`, shifted to stay inside [0, num_frames)."""
+def window_frames(anchor: int, n_adj: int, num_frames: int, *, stride: int = 1) -> Window:
+    """The N_adj^2 frames centred on `anchor`, `stride` frames apart, shifted to stay inside
+    [0, num_frames)."""
     if isinstance(n_adj, bool) or not isinstance(n_adj, int) or not N_ADJ_MIN <= n_adj <= N_ADJ_MAX:
         raise ValueError(f"n_adj: expected an integer in {N_ADJ_MIN}..{N_ADJ_MAX}, got {n_adj!r}")
     if int(num_frames) <= 0:
         raise ValueError(f"num_frames: expected a positive frame count, got {num_frames!r}")
     if not 0 <= int(anchor) < int(num_frames):
         raise ValueError(f"anchor: frame {anchor!r} is outside [0, {num_frames})")
+    if isinstance(stride, bool) or not isinstance(stride, int) or stride < 1:
+        raise ValueError(f"stride: expected a positive integer frame count, got {stride!r}")
     anchor, num_frames = int(anchor), int(num_frames)
     n = n_adj * n_adj
     if num_frames >= n:
-        start = min(max(anchor - (n - 1) // 2, 0), num_frames - n)
-        frames = tuple(range(start, start + n))
+        for step in range(stride, 0, -1):
+            # j tiles before the anchor: as near the centre as the clip's ends allow.
+            lo = max(0, -((num_frames - 1 - anchor) // step) + n - 1)
+            hi = min(n - 1, anchor // step)
+            if lo <= hi:
+                start = anchor - step * min(max((n - 1) // 2, lo), hi)
+                frames = tuple(range(start, start + step * n, step))
+                break
     else:
         frames = tuple(range(num_frames)) + (num_frames - 1,) * (n - num_frames)
     return Window(anchor=anchor, n_adj=n_adj, frames=frames, anchor_tile=frames.index(anchor) + 1)
