@@ -70,3 +70,37 @@ def test_segments_are_ordered_disjoint_and_inside(contacts, separations, merge_w
         previous_end = end
     assert list(tl.contact) == sorted(tl.contact)
     assert list(tl.separation) == sorted(tl.separation)
+
+
+def test_keep_unpaired_reports_every_merged_transition_and_the_same_segments() -> None:
+    # Contacts at 10 and 60 with the separation between them missed: "drop" loses the true
+    # contact at 60 from the reported events; "keep" reports it and leaves the segments alone.
+    contacts, separations = [10, 60, 61], [90]
+    drop = pair_segments(contacts, separations, num_frames=100, merge_within=3)
+    keep = pair_segments(contacts, separations, num_frames=100, merge_within=3, unpaired="keep")
+    assert drop.contact == (10,) and keep.contact == (10, 60)
+    assert keep.separation == drop.separation == (90,)
+    assert keep.segments == drop.segments == ((10, 90),)
+    assert keep.dropped == drop.dropped == (("contact", 60),)
+    with pytest.raises(ValueError, match="unpaired"):
+        pair_segments([], [], num_frames=10, unpaired="maybe")
+
+
+@given(
+    st.lists(st.integers(0, 199), max_size=8),
+    st.lists(st.integers(0, 199), max_size=8),
+    st.integers(1, 5),
+)
+def test_keep_unpaired_is_drop_plus_the_dropped(contacts, separations, merge_within) -> None:
+    drop = pair_segments(contacts, separations, num_frames=200, merge_within=merge_within)
+    keep = pair_segments(
+        contacts, separations, num_frames=200, merge_within=merge_within, unpaired="keep"
+    )
+    assert keep.segments == drop.segments
+    for kind, kept, dropped in (
+        ("contact", keep.contact, drop.contact),
+        ("separation", keep.separation, drop.separation),
+    ):
+        extra = sorted(set(kept) - set(dropped))
+        assert set(dropped) <= set(kept) and list(kept) == sorted(kept)
+        assert extra == sorted(f for k, f in drop.dropped if k == kind)

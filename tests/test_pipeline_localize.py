@@ -170,3 +170,27 @@ def test_window_stride_keeps_5_fps_consecutive() -> None:
     assert "stride=0.2s" in config.name
     with pytest.raises(ValueError, match="window_stride_s"):
         MethodConfig(window_stride_s=-0.1)
+
+
+async def test_unpaired_keep_reports_a_contact_whose_separation_was_missed() -> None:
+    # Two grasps; the pools find both contacts and only the second separation.
+    flags = contact_timeline(60, 10, 20) | contact_timeline(60, 35, 50)
+    pools = [
+        AnchorPool(frames=(9,), weights=(1.0,)),
+        AnchorPool(frames=(34,), weights=(1.0,)),
+        AnchorPool(frames=(49,), weights=(1.0,)),
+    ]
+    found = {}
+    for unpaired in ("drop", "keep"):
+        found[unpaired] = await localize_minima(
+            pools,
+            ScriptedRoles(flags),
+            first_available,
+            num_frames=60,
+            fps=5.0,
+            config=MethodConfig(unpaired=unpaired),
+        )
+    assert found["drop"].raw_contact == found["keep"].raw_contact == (10, 35)
+    assert found["drop"].timeline.contact == (10,)
+    assert found["keep"].timeline.contact == (10, 35)
+    assert found["keep"].timeline.segments == found["drop"].timeline.segments == ((10, 50),)

@@ -6,13 +6,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-__all__ = ["Anchors", "DiscView", "Feedback", "MethodConfig", "Sampling", "Strategy"]
+__all__ = ["Anchors", "DiscView", "Feedback", "MethodConfig", "Sampling", "Strategy", "Unpaired"]
 
 Feedback = Literal["none", "check", "check+icl"]
 Sampling = Literal["3d", "2d"]
 Strategy = Literal["egoloc", "tpivot", "greedy", "threshold"]
 Anchors = Literal["sass", "random"]
 DiscView = Literal["boundary", "anchor", "grid"]
+Unpaired = Literal["drop", "keep"]
 
 STRATEGIES = ("egoloc", "tpivot", "greedy", "threshold")
 ANCHORS = ("sass", "random")
@@ -45,6 +46,9 @@ class MethodConfig:
         frame rate. A positive value is an opt-in deviation for high frame rates: the frames are
         round(window_stride_s * fps) apart (at least 1), so 0.2 keeps 5 fps clips (DeskTIL)
         consecutive and spaces 30 fps ones (ManiTIL) 6 frames apart (docs/manitil_notes.md).
+    unpaired: what pairing does with a doubled event (CLI: --unpaired): "drop" (the default)
+        leaves it out of the reported transitions; "keep" reports every merged transition and
+        leaves it out of the in-contact segments only (pipeline.events).
     """
 
     n_adj: int = 2
@@ -57,6 +61,7 @@ class MethodConfig:
     anchors: Anchors = "sass"
     disc_view: DiscView = "boundary"
     window_stride_s: float = 0.0
+    unpaired: Unpaired = "drop"
 
     def __post_init__(self) -> None:
         if not 1 <= self.n_adj <= 6:
@@ -77,6 +82,8 @@ class MethodConfig:
             raise ValueError(
                 f"disc_view: expected one of {list(DISC_VIEWS)}, got {self.disc_view!r}"
             )
+        if self.unpaired not in ("drop", "keep"):
+            raise ValueError(f"unpaired: expected 'drop' or 'keep', got {self.unpaired!r}")
         if not self.window_stride_s >= 0:
             raise ValueError(f"window_stride_s must be >= 0, got {self.window_stride_s}")
         if self.strategy == "tpivot" and not 2 <= self.n_adj <= 4:
@@ -121,4 +128,6 @@ class MethodConfig:
             parts.append(f"feedback={self.feedback}")
         if self.window_stride_s > 0:
             parts.append(f"stride={self.window_stride_s:g}s")
+        if self.unpaired != "drop":
+            parts.append(f"unpaired={self.unpaired}")
         return " ".join(["EgoLoc", *parts]) if parts else "EgoLoc (N_adj=2)"

@@ -15,6 +15,11 @@ timeline, by rules that are documented here and in the README:
   - a segment still open at the end of the clip closes at `num_frames`.
   A segment is `[contact, separation]` with the separation exclusive: the hand is in contact on
   frames contact .. separation - 1, the convention of the ground truth (docs/vlm_contract.md).
+- Unpaired events (`unpaired`): "drop" (the default) leaves a doubled event out of the event lists
+  as well as the segments. "keep" leaves it out of the segments only: the contact and separation
+  lists hold every merged transition. A doubled event is either a false one or the sign that its
+  partner was missed; "drop" cannot tell them apart and, with a perfect judge on multi-interaction
+  clips, throws away true transitions whose partner was missed (docs/manitil_notes.md).
 """
 
 from __future__ import annotations
@@ -22,7 +27,9 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-__all__ = ["Timeline", "merge_transitions", "pair_segments"]
+__all__ = ["UNPAIRED", "Timeline", "merge_transitions", "pair_segments"]
+
+UNPAIRED = ("drop", "keep")
 
 
 @dataclass(frozen=True)
@@ -32,7 +39,9 @@ class Timeline:
     contact: tuple[int, ...]
     separation: tuple[int, ...]
     segments: tuple[tuple[int, int], ...]
-    dropped: tuple[tuple[str, int], ...]  # doubled events left out of the pairing, as (kind, frame)
+    dropped: tuple[
+        tuple[str, int], ...
+    ]  # doubled events left out of the segments, as (kind, frame)
 
 
 def merge_transitions(frames: Iterable[int], *, merge_within: int) -> list[int]:
@@ -58,8 +67,11 @@ def pair_segments(
     *,
     num_frames: int,
     merge_within: int = 1,
+    unpaired: str = "drop",
 ) -> Timeline:
     """Merge and pair the transitions of one clip (see the module docstring for the rules)."""
+    if unpaired not in UNPAIRED:
+        raise ValueError(f"unpaired: expected one of {list(UNPAIRED)}, got {unpaired!r}")
     if num_frames <= 0:
         raise ValueError(f"num_frames must be positive, got {num_frames}")
     merged_c = merge_transitions(contacts, merge_within=merge_within)
@@ -99,6 +111,8 @@ def pair_segments(
             dropped.append((kind, frame))
     if open_at is not None:
         segments.append((open_at, num_frames))
+    if unpaired == "keep":
+        kept_c, kept_s = merged_c, merged_s
     return Timeline(
         contact=tuple(kept_c),
         separation=tuple(kept_s),

@@ -145,6 +145,7 @@ async def localize_minima(
         found["separation"],
         num_frames=num_frames,
         merge_within=config.merge_within_frames(fps),
+        unpaired=config.unpaired,
     )
     return Localization(
         timeline=timeline,
