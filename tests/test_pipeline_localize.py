@@ -139,7 +139,8 @@ async def test_sampler_returning_excluded_candidate_is_an_error() -> None:
 async def test_window_stride_spaces_the_frames_at_a_high_frame_rate() -> None:
     # 30 fps: the contact at 100 is 5 frames after the anchor, outside the consecutive window
     # (99..102), so a perfect judge sees no change there; a 0.2 s stride (6 frames: 94..112)
-    # straddles it and the localizer's tile is the first frame after it.
+    # straddles it. The localizer's tile (106) is the first frame after it, so the contact lies in
+    # 101..106, and the reported frame is the middle of that span; the checker saw frame 106.
     flags = contact_timeline(300, 105, 300)
     pools = [AnchorPool(frames=(100,), weights=(1.0,))]
     plain = await localize_minima(
@@ -160,7 +161,8 @@ async def test_window_stride_spaces_the_frames_at_a_high_frame_rate() -> None:
         config=MethodConfig(window_stride_s=0.2),
     )
     assert strided.calls[0].frames == (94, 100, 106, 112)
-    assert strided.raw_contact == (106,)
+    assert strided.raw_contact == (103,)
+    assert [c.frames for c in strided.calls if c.role == "checker"] == [(106,)]
 
 
 def test_window_stride_keeps_5_fps_consecutive() -> None:

@@ -99,3 +99,20 @@ def test_strided_window_examples_and_errors():
     assert w.frames[w.anchor_tile - 1] == 5 and w.frames[-1] < 10
     with pytest.raises(ValueError, match="stride"):
         window_frames(5, 2, 10, stride=0)
+
+
+def test_transition_frame_is_the_tile_frame_when_consecutive():
+    w = window_frames(10, 3, 30)
+    assert [w.transition_frame(k) for k in range(1, 10)] == list(w.frames)
+    short = window_frames(1, 2, 3)  # (0, 1, 2, 2): a repeated last tile
+    assert short.transition_frame(4) == 2
+
+
+def test_transition_frame_of_a_strided_tile_is_the_middle_of_its_span():
+    w = window_frames(100, 2, 300, stride=6)  # 94, 100, 106, 112
+    # The first tile showing the new state: the change happened after the previous tile.
+    assert [w.transition_frame(k) for k in range(1, 5)] == [94, 97, 103, 109]
+    w3 = window_frames(100, 2, 300, stride=3)  # 97, 100, 103, 106: 98..100 -> 99
+    assert w3.transition_frame(2) == 99
+    with pytest.raises(ValueError, match="frame"):
+        w.transition_frame(5)

@@ -173,15 +173,16 @@ async def _localize_with_feedback(
         rejected_tile=None,
     )
     calls.append(exchange)
-    frame = window.tile_frame(tile)
     if config.feedback == "none":
-        return frame
+        return window.transition_frame(tile)
+    # The checker is shown the frame the localizer picked; the reported frame is the transition's
+    # estimate from that tile (the same frame unless the window is strided).
     accepted, exchange = await roles.check(
-        minimum=minimum, anchor=anchor, frame=frame, transition=transition
+        minimum=minimum, anchor=anchor, frame=window.tile_frame(tile), transition=transition
     )
     calls.append(exchange)
     if accepted:
-        return frame
+        return window.transition_frame(tile)
     # One feedback round. With in-context learning (the paper's method) the rejected frame goes
     # with the grid as a negative example; with the visual check alone the localizer is asked again.
     second_tile, exchange = await roles.localize(
@@ -193,4 +194,4 @@ async def _localize_with_feedback(
         rejected_tile=tile if config.feedback == "check+icl" else None,
     )
     calls.append(exchange)
-    return window.tile_frame(second_tile)  # one feedback round: the second answer is final
+    return window.transition_frame(second_tile)  # one feedback round: the second answer is final

@@ -66,6 +66,18 @@ class Window:
             raise ValueError(f"frame: expected a tile number in 1..{self.n_tiles}, got {tile!r}")
         return self.frames[tile - 1]
 
+    def transition_frame(self, tile: int) -> int:
+        """The frame reported for a transition the localizer placed in 1-based `tile`.
+
+        The localizer names the first tile showing the new state, so the transition lies after the
+        previous tile's frame and at or before this one. For consecutive tiles that is the tile's
+        own frame; for strided tiles (`window_frames(stride=...)`) it is the middle of that span,
+        which halves the worst error of reporting the tile's frame."""
+        frame = self.tile_frame(tile)
+        if tile == 1:
+            return frame
+        return (self.frames[tile - 2] + 1 + frame) // 2
+
     def tile_map(self) -> dict[int, int]:
         """{tile: frame} for the JSON sidecar and the results' call log."""
         return {k + 1: f for k, f in enumerate(self.frames)}
