@@ -8,7 +8,7 @@ true in-contact flags, then scores the result like `egoloc eval` and says why ea
 Every miss it reports is the method's, not the judge's.
 
     python -m benchmarks.perfect_judge CORPUS [--motion-dir DIR] [--out DIR] [--trials 1]
-        [--n-adj 2] [--n-ac 5]
+        [--n-adj 2] [--n-ac 5] [--window-stride-s 0] [--unpaired drop|keep]
 
 Motion records come from --motion-dir when it has them (`egoloc dynamics --out DIR`, or a run's
 OUT/dynamics), else the motion stage runs here. It writes OUT/results.jsonl (the run's format, usage
@@ -106,9 +106,16 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--n-adj", type=int, default=2)
     parser.add_argument("--n-ac", type=int, default=5)
+    parser.add_argument("--window-stride-s", type=float, default=0.0)
+    parser.add_argument("--unpaired", choices=["drop", "keep"], default="drop")
     args = parser.parse_args()
 
-    config = MethodConfig(n_adj=args.n_adj, n_ac=args.n_ac)
+    config = MethodConfig(
+        n_adj=args.n_adj,
+        n_ac=args.n_ac,
+        window_stride_s=args.window_stride_s,
+        unpaired=args.unpaired,
+    )
     truth = load_truth(args.corpus)
     if not truth:
         print(f"perfect_judge: {args.corpus}: no clip with annotations.json", file=sys.stderr)

@@ -99,6 +99,26 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="what the discriminator sees: hand crops of the window's boundary frames (default, "
         "the paper's), the anchor frame alone, or the whole grid",
     )
+    parser.add_argument(
+        "--n-ac",
+        type=int,
+        default=5,
+        help="anchor candidates per speed minimum, and so the most resamples (default 5)",
+    )
+    parser.add_argument(
+        "--window-stride-s",
+        type=float,
+        default=0.0,
+        help="seconds between the grid's frames; 0 (default, the paper's): consecutive frames. "
+        "0.1-0.2 suits 30 fps clips (docs/manitil_notes.md)",
+    )
+    parser.add_argument(
+        "--unpaired",
+        choices=["drop", "keep"],
+        default="drop",
+        help="a doubled event (a second contact while in contact): left out (default) or kept "
+        "among the reported transitions, out of the in-contact segments only",
+    )
     parser.add_argument("--rpm", type=float, default=None, help="requests per minute limit")
     parser.add_argument("--tpm", type=float, default=None, help="tokens per minute limit")
     parser.add_argument(
@@ -189,6 +209,9 @@ def run(args: argparse.Namespace) -> int:
             strategy=args.strategy,
             anchors=args.anchors,
             disc_view=args.disc_view,
+            n_ac=args.n_ac,
+            window_stride_s=args.window_stride_s,
+            unpaired=args.unpaired,
         )
     except ValueError as exc:
         print(f"run: {exc}", file=sys.stderr)
