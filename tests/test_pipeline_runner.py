@@ -62,6 +62,15 @@ def test_run_is_well_formed_resumable_and_blind_to_ground_truth(
     assert again.motion.clips == 0  # finished clips do not go through the motion stage again
     assert len([e for e in read_log(log) if e.get("status") == 200]) == len(answered)
 
+    # A run stopped before a clip's last trial was written: the rerun redoes that clip-trial from
+    # the motion record it saved, not through the motion stage, and sends nothing new (cached).
+    lines = (tmp_path / "run" / "results.jsonl").read_text().splitlines(keepends=True)
+    (tmp_path / "run" / "results.jsonl").write_text("".join(lines[:-1]))
+    resumed = run_corpus(corpus, tmp_path / "run", vlm=VLMEndpoint(sim_log=log), options=options)
+    assert resumed.clip_trials_done == 1 and resumed.motion_reused == 1
+    assert resumed.motion.clips == 0 and resumed.requests == 0
+    assert comparable(read_results(tmp_path / "run" / "results.jsonl")) == comparable(records)
+
     # The same run on a copy without annotations.json and gt/ gives identical results.
     blind = stripped_copy(corpus, tmp_path / "blind")
     run_corpus(blind, tmp_path / "run_blind", vlm=VLMEndpoint(), options=options)

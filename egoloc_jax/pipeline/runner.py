@@ -96,7 +96,8 @@ class RunOptions:
         OUT/dynamics) to reuse instead of recomputing the motion stage, so that many method variants
         over one corpus compute it once. A record is reused only when it was made with the same motion
         options (`motion_options.json` beside it; for a folder without one, the same N_ac and mode);
-        any other clip goes through the motion stage as usual.
+        any other clip goes through the motion stage as usual. Without it, a resumed run still
+        reuses the records it saved in OUT/dynamics before it stopped (under the same options).
     handle_signals: on SIGTERM or SIGINT (in the main thread), stop gracefully: no new clip-trial
         and no new VLM request starts, the requests in flight finish and are cached, finished
         clip-trials are written, and the run returns with `summary.interrupted` set. A rerun then
@@ -385,6 +386,10 @@ async def run_corpus_async(
     motion_queue: asyncio.Queue[ClipMotion | None] = asyncio.Queue()
     clip_dirs: dict[str, Path] = {}
     reuse = MotionReuse(options.motion_dir, motion_options)
+    # A resumed run (after a stop, a kill or a crash) finds the records it saved before, under the
+    # same options, so the clips it had not finished skip the motion stage too. Read before the
+    # options file is rewritten, so records made under other options are never taken.
+    own = MotionReuse(out / "dynamics", motion_options)
     write_motion_options(out / "dynamics", motion_options)
 
     stop_feeding = threading.Event()  # set on a graceful stop: no more clips into the motion stage
@@ -404,7 +409,7 @@ async def run_corpus_async(
                     if entry.reader is not None:
                         entry.reader.close()
                     continue
-                reused = reuse.load(entry.name)
+                reused = reuse.load(entry.name) or own.load(entry.name)
                 if reused is not None:
                     if entry.reader is not None:
                         entry.reader.close()
