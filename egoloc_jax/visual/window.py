@@ -97,14 +97,16 @@ def window_frames(anchor: int, n_adj: int, num_frames: int, *, stride: int = 1) 
     anchor, num_frames = int(anchor), int(num_frames)
     n = n_adj * n_adj
     if num_frames >= n:
+        frames = ()
         for step in range(stride, 0, -1):
-            # j tiles before the anchor: as near the centre as the clip's ends allow.
-            lo = max(0, -((num_frames - 1 - anchor) // step) + n - 1)
+            # The anchor's tile index j (0-based): the window's start anchor - step * j must be
+            # >= 0 and its end anchor + step * (n - 1 - j) < num_frames. As central as that allows.
+            lo = max(0, n - 1 - (num_frames - 1 - anchor) // step)
             hi = min(n - 1, anchor // step)
             if lo <= hi:
                 start = anchor - step * min(max((n - 1) // 2, lo), hi)
                 frames = tuple(range(start, start + step * n, step))
-                break
+                break  # step 1 always fits a clip of at least n frames
     else:
         frames = tuple(range(num_frames)) + (num_frames - 1,) * (n - num_frames)
     return Window(anchor=anchor, n_adj=n_adj, frames=frames, anchor_tile=frames.index(anchor) + 1)
