@@ -49,11 +49,35 @@ class IcpConfig:
     by centimetres a pair. The prior fixes only such weak directions: a direction seen by the
     data has an eigenvalue of order the inlier count, far above the prior's. Off (0) for a
     lone pair; EgomotionConfig turns it on, with "no motion since the last frame" as the mean.
+
+    loss: "huber" (weights min(1, huber_delta_m / |r|)) or "tukey": biweight
+    (1 - (r / c)^2)^2 with c = tukey_c * sigma, sigma re-estimated at every Gauss-Newton step as
+    1.4826 times the median |residual| of the gated pairs (floored at scale_floor_m). Huber's
+    weight never reaches zero, so a large surface that moves on its own (a door being opened)
+    still pulls the camera, and most where the static scene leaves a direction unconstrained;
+    the biweight gives such pairs no weight once their residual is a few noise scales out, and
+    the median scale holds while they are less than half of the pairs.
+
+    near_hand_radius_m: source points closer than this to the hand (`prepare_frame`'s
+    hand_point) may be on what the hand moves. With it > 0, `register` runs every level without
+    them, then the finest level again from that pose with those of them that it already
+    explains (residual under tukey_c times the median scale of the others): a moving door is
+    left out, a static desk under the hand is kept. A robust loss alone cannot do this where the
+    moved surface is the only one that constrains some direction (a door swinging across a
+    floor and a wall, which leave the slide along their intersection free): it outvotes the
+    few static points that see that direction. 0 turns this off.
     """
 
     levels: tuple[tuple[int, int, float], ...] = ((8, 4, 0.10), (4, 4, 0.03))
     max_angle_deg: float = 30.0
     huber_delta_m: float = 0.01
+    loss: str = "huber"
+    tukey_c: float = 4.685
+    scale_floor_m: float = 0.002
+    near_hand_radius_m: float = 0.0
+    near_hand_verify: bool = True
+    near_hand_admit: float = 1.0
+    near_hand_target: bool = True
     max_jump_rel: float = 0.1
     damping: float = 1e-6
     prior_trans: float = 0.0
@@ -68,6 +92,12 @@ class IcpConfig:
         for stride, iters, dist in self.levels:
             if int(stride) < 1 or int(iters) < 1 or not dist > 0:
                 raise ValueError(f"IcpConfig.levels: bad level {(stride, iters, dist)}")
+        if self.loss not in ("huber", "tukey"):
+            raise ValueError(f"IcpConfig.loss: must be 'huber' or 'tukey', got {self.loss!r}")
+        if not (self.tukey_c > 0 and self.scale_floor_m > 0):
+            raise ValueError("IcpConfig.tukey_c, scale_floor_m: must be positive")
+        if not self.near_hand_radius_m >= 0:
+            raise ValueError("IcpConfig.near_hand_radius_m: must be >= 0")
 
 
 class IcpStatus(NamedTuple):
@@ -89,34 +119,51 @@ class IcpStatus(NamedTuple):
 
 class FrameMaps(NamedTuple):
     """A frame prepared for registration: its masked full-resolution depth (where target points are
-    read, so that association adds no sampling offset), and one (points, normals, valid) triple per
-    level of the grid."""
+    read, so that association adds no sampling offset), and one (points, normals, valid, near)
+    set per level of the grid; near marks the points within IcpConfig.near_hand_radius_m of the
+    hand."""
 
     depth: Float[Array, "H W"]
     points: tuple[Float[Array, "3 h w"], ...]
     normals: tuple[Float[Array, "3 h w"], ...]
     valid: tuple[Bool[Array, "h w"], ...]
+    near: tuple[Bool[Array, "h w"], ...]
 
 
 def prepare_frame(
     depth: Float[Array, "H W"],
     intrinsics: Float[Array, " 4"],
     exclude: Bool[Array, "H W"] | None = None,
+    hand_point: Float[Array, " 3"] | None = None,
+    hand_valid: Bool[Array, ""] | None = None,
     *,
     config: IcpConfig = IcpConfig(),
 ) -> FrameMaps:
-    """Vertex and normal maps of one frame at every level; excluded pixels count as no reading."""
+    """Vertex and normal maps of one frame at every level; excluded pixels count as no reading.
+
+    hand_point: the hand (wrist) in this frame's camera coordinates, metres; with hand_valid
+    and config.near_hand_radius_m > 0 it marks the near-hand points (none without it).
+    """
     if exclude is not None:
         depth = jnp.where(exclude, jnp.zeros_like(depth), depth)
-    pts, nrm, val = [], [], []
+    radius = config.near_hand_radius_m
+    use_near = radius > 0 and hand_point is not None
+    pts, nrm, val, near = [], [], [], []
     for stride, _, _ in config.levels:
         p, v = backproject_grid(depth, intrinsics, stride=stride)
         n, nv = grid_normals(p, v, max_jump_rel=config.max_jump_rel)
         pts.append(p)
         nrm.append(n)
         val.append(nv)
+        if use_near:
+            c = jnp.asarray(hand_point, p.dtype)
+            d2 = jnp.sum((p - c[:, None, None]) ** 2, axis=0)
+            ok = jnp.ones((), bool) if hand_valid is None else jnp.asarray(hand_valid, bool)
+            near.append(nv & ok & (d2 < radius * radius))
+        else:
+            near.append(jnp.zeros_like(nv))
     z = jnp.where(jnp.isfinite(depth) & (depth > 0), depth, jnp.zeros_like(depth))
-    return FrameMaps(z, tuple(pts), tuple(nrm), tuple(val))
+    return FrameMaps(z, tuple(pts), tuple(nrm), tuple(val), tuple(near))
 
 
 class _Stats(NamedTuple):
@@ -127,22 +174,50 @@ class _Stats(NamedTuple):
     ok: Array
 
 
+_SCALE_BISECTIONS = 10
+
+
+def _median_abs(absr: Float[Array, " N"], mask: Bool[Array, " N"], hi: float) -> Float[Array, ""]:
+    """Median of ``absr[mask]``, known to lie in [0, hi], by bisection on the value.
+
+    Gated residuals never exceed the gate, so a fixed number of counting passes over a fixed
+    interval resolves the median to ``hi * 2**-10`` (tens of micrometres) with no sort.
+    """
+    half = 0.5 * jnp.sum(mask)
+
+    def body(_: int, bounds: tuple[Array, Array]) -> tuple[Array, Array]:
+        a, b = bounds
+        mid = 0.5 * (a + b)
+        enough = jnp.sum(mask & (absr <= mid)) >= half
+        return jnp.where(enough, a, mid), jnp.where(enough, mid, b)
+
+    zero = jnp.zeros((), absr.dtype)
+    _, b = jax.lax.fori_loop(0, _SCALE_BISECTIONS, body, (zero, zero + hi))
+    return b
+
+
 def _level(
     t_init: Float[Array, "4 4"],
     t_prior: Float[Array, "4 4"],
     src_p: Float[Array, "3 h w"],
     src_n: Float[Array, "3 h w"],
     src_v: Bool[Array, "h w"],
+    src_near: Bool[Array, "h w"],
     tgt_depth: Float[Array, "H W"],
     tgt_n: Float[Array, "3 h w"],
     tgt_v: Bool[Array, "h w"],
+    tgt_near: Bool[Array, "h w"],
     intrinsics: Float[Array, " 4"],
     *,
     stride: int,
     iterations: int,
     max_dist: float,
+    near_mode: str,
     config: IcpConfig,
 ) -> tuple[Float[Array, "4 4"], _Stats]:
+    """Gauss-Newton steps at one level. near_mode says what the near-hand points do: "use" (as
+    any other), "exclude" (no part), or "verify" (a part only where, at t_init, their residual is
+    within the biweight's reach of the scale of the other points; decided once, then fixed)."""
     dtype = src_p.dtype
     h, w = tgt_v.shape
     big_h, big_w = tgt_depth.shape
@@ -150,9 +225,17 @@ def _level(
     px, py, pz = (src_p[k].reshape(-1) for k in range(3))
     nsx, nsy, nsz = (src_n[k].reshape(-1) for k in range(3))
     sv = src_v.reshape(-1)
+    src_near_flat = src_near.reshape(-1)
     # The target point comes from the full-resolution pixel, its normal from the nearest grid
-    # cell: one row gather fetches the cell's normal and validity together.
-    tgt_rows = jnp.concatenate([tgt_n.reshape(3, -1), tgt_v.reshape(1, -1).astype(dtype)], axis=0).T
+    # cell: one row gather fetches the cell's normal, validity and nearness to the hand together.
+    tgt_rows = jnp.concatenate(
+        [
+            tgt_n.reshape(3, -1),
+            tgt_v.reshape(1, -1).astype(dtype),
+            tgt_near.reshape(1, -1).astype(dtype),
+        ],
+        axis=0,
+    ).T
     tgt_z = tgt_depth.reshape(-1)
     fx, fy, cx, cy = intrinsics[0], intrinsics[1], intrinsics[2], intrinsics[3]
     cos_max = math.cos(math.radians(config.max_angle_deg))
@@ -162,8 +245,9 @@ def _level(
     t_p = t_prior[:3, 3]
     prior_diag = jnp.asarray([config.prior_trans] * 3 + [config.prior_rot] * 3, dtype)
 
-    def step(_: int, carry: tuple[Array, _Stats]) -> tuple[Array, _Stats]:
-        t_cur, _stats = carry
+    def associate(t_cur: Array) -> tuple[Array, Array, Array, Array, Array]:
+        """Residuals, the gate, the pairs with an end near the hand, and the moved points and
+        target normals the residuals came from."""
         r = t_cur[:3, :3]
         tr = t_cur[:3, 3]
         qx = r[0, 0] * px + r[0, 1] * py + r[0, 2] * pz + tr[0]
@@ -179,7 +263,7 @@ def _level(
         row = jnp.clip(jnp.round((pv - off) / stride), 0, h - 1)
         cell = jnp.where(inside, row * w + col, 0).astype(jnp.int32)
         g = jnp.take(tgt_rows, cell, axis=0, mode="clip")
-        nx, ny, nz, tv = (g[:, k] for k in range(4))
+        nx, ny, nz, tv, tn = (g[:, k] for k in range(5))
         sz = jnp.take(tgt_z, pix, mode="clip")
         sx = (pu - cx) / fx * sz
         sy = (pv - cy) / fy * sz
@@ -192,8 +276,39 @@ def _level(
         rnz = r[2, 0] * nsx + r[2, 1] * nsy + r[2, 2] * nsz
         compat = rnx * nx + rny * ny + rnz * nz >= cos_max
         mask = sv & inside & (tv > 0.5) & (dist2 <= max_dist * max_dist) & compat
+        # A pair is near the hand if either end is: a static point landing where the keyframe
+        # saw the moved object is as wrong as a point on the object itself.
+        near = src_near_flat | (inside & (tn > 0.5)) if config.near_hand_target else src_near_flat
+        return res, mask, near, jnp.stack([qx, qy, qz]), jnp.stack([nx, ny, nz])
+
+    def scale(absr: Array, mask: Array) -> Array:
+        return jnp.maximum(1.4826 * _median_abs(absr, mask, max_dist), config.scale_floor_m)
+
+    admitted = jnp.ones_like(src_near_flat)
+    if near_mode == "verify":
+        # Points near the hand may belong to what it moves (a door, a drawer, a carried cup):
+        # they join only where the pose of the rest of the scene already explains them.
+        res0, mask0, near0, _, _ = associate(t_init)
+        abs0 = jnp.abs(res0)
+        admitted = ~near0 | (abs0 < config.near_hand_admit * scale(abs0, mask0 & ~near0))
+
+    def step(_: int, carry: tuple[Array, _Stats]) -> tuple[Array, _Stats]:
+        t_cur, _stats = carry
+        r = t_cur[:3, :3]
+        tr = t_cur[:3, 3]
+        res, mask, near, q, n = associate(t_cur)
+        if near_mode == "exclude":
+            mask = mask & ~near
+        elif near_mode == "verify":
+            mask = mask & admitted
+        qx, qy, qz = q[0], q[1], q[2]
+        nx, ny, nz = n[0], n[1], n[2]
         absr = jnp.abs(res)
-        wt = jnp.where(mask, jnp.where(absr <= delta, 1.0, delta / jnp.maximum(absr, eps)), 0.0)
+        if config.loss == "tukey":
+            u = absr / (config.tukey_c * scale(absr, mask))
+            wt = jnp.where(mask & (u < 1.0), (1.0 - u * u) ** 2, 0.0)
+        else:
+            wt = jnp.where(mask, jnp.where(absr <= delta, 1.0, delta / jnp.maximum(absr, eps)), 0.0)
         wt = wt.astype(dtype)
         # Jacobian of the residual w.r.t. a left increment (v, w): [n, q x n].
         jac = jnp.stack([nx, ny, nz, qy * nz - qz * ny, qz * nx - qx * nz, qx * ny - qy * nx])
@@ -247,28 +362,43 @@ def register(
     dtype = source.points[0].dtype
     t0 = jnp.eye(4, dtype=dtype) if init is None else orthonormalize(init.astype(dtype))
     t_prior = t0 if prior is None else orthonormalize(prior.astype(dtype))
+    verify = config.near_hand_radius_m > 0
+    # Without the near-hand points at every level first, then the finest level again with those
+    # of them that the pose so found explains (IcpConfig.near_hand_radius_m).
+    schedule = [(li, "exclude" if verify else "use") for li in range(len(config.levels))]
+    if verify and config.near_hand_verify:
+        schedule.append((len(config.levels) - 1, "verify"))
     t_cur = t0
     stats = None
-    for li, (stride, iters, max_dist) in enumerate(config.levels):
+    for li, near_mode in schedule:
+        stride, iters, max_dist = config.levels[li]
         t_cur, stats = _level(
             t_cur,
             t_prior,
             source.points[li],
             source.normals[li],
             source.valid[li],
+            source.near[li],
             target.depth,
             target.normals[li],
             target.valid[li],
+            target.near[li],
             intrinsics.astype(dtype),
             stride=stride,
             iterations=iters,
             max_dist=max_dist,
+            near_mode=near_mode,
             config=config,
         )
     assert stats is not None  # levels is non-empty by IcpConfig's check
     failed = ~stats.ok
     t_out = jnp.where(failed, t0, orthonormalize(t_cur))
-    n_src = jnp.sum(source.valid[-1], dtype=jnp.int32)
+    # The overlap is measured over the points the last level could use: near-hand points left
+    # out are not missing overlap (the keyframe policy would otherwise switch every frame).
+    usable = source.valid[-1]
+    if schedule[-1][1] == "exclude":
+        usable = usable & ~source.near[-1]
+    n_src = jnp.sum(usable, dtype=jnp.int32)
     status = IcpStatus(
         valid=jnp.ones((), bool),
         failed=failed,
@@ -304,19 +434,24 @@ def icp_pair(
     init: Float[Array, "4 4"] | None = None,
     source_exclude: Bool[Array, "H W"] | None = None,
     target_exclude: Bool[Array, "H W"] | None = None,
+    source_hand: Float[Array, " 3"] | None = None,
+    target_hand: Float[Array, " 3"] | None = None,
     *,
     config: IcpConfig = IcpConfig(),
 ) -> tuple[Float[Array, "4 4"], IcpStatus]:
     """Register frame t (source) onto frame t-1 (target): T_rel maps t's camera into t-1's.
 
     Depths in metres (0 = no reading), intrinsics (fx, fy, cx, cy); exclude masks are True where a
-    pixel must not take part (the hand). The result's dtype follows the source depth.
+    pixel must not take part (the hand). source_hand, target_hand: the hand in each frame's camera
+    coordinates, for IcpConfig.near_hand_radius_m. The result's dtype follows the source depth.
     """
     _check_shapes("icp_pair", source_depth, target_depth, intrinsics, 2)
     dtype = source_depth.dtype
     intr = jnp.asarray(intrinsics, dtype)
-    src = prepare_frame(source_depth, intr, source_exclude, config=config)
-    tgt = prepare_frame(target_depth.astype(dtype), intr, target_exclude, config=config)
+    src = prepare_frame(source_depth, intr, source_exclude, source_hand, config=config)
+    tgt = prepare_frame(
+        target_depth.astype(dtype), intr, target_exclude, target_hand, config=config
+    )
     return register(src, tgt, intr, init, config=config)
 
 
