@@ -35,7 +35,16 @@ def _default_icp() -> IcpConfig:
     # A weak translation prior toward the last pose: on the DeskTIL-like corpus (desk and wall
     # planes, 5 fps) it took the mean final drift from about 250 mm to about 3 mm (IcpConfig).
     # With the prior, 3 + 3 iterations drift as little as 4 + 4 there, for about 15% less time.
-    return IcpConfig(levels=((8, 3, 0.10), (4, 3, 0.03)), prior_trans=0.003)
+    # The biweight and the near-hand check keep a door or drawer that the hand moves from
+    # dragging the camera: on 4 ManiTIL-like door clips the final drift went from 190-370 mm to
+    # 11-24 mm (0.45 m covers a 0.4 m door from its handle).
+    return IcpConfig(
+        levels=((8, 3, 0.10), (4, 3, 0.03)),
+        prior_trans=0.003,
+        loss="tukey",
+        near_hand_radius_m=0.45,
+        near_hand_admit=1.0,
+    )
 
 
 @dataclass(frozen=True)
@@ -78,10 +87,16 @@ def egomotion_clip(
     intrinsics: Float[Array, " 4"],
     length: Int[Array, ""] | int | None = None,
     exclude: Bool[Array, "T H W"] | None = None,
+    hand_points: Float[Array, "T 3"] | None = None,
+    hand_valid: Bool[Array, " T"] | None = None,
     *,
     config: EgomotionConfig = EgomotionConfig(),
 ) -> EgomotionResult:
-    """Poses of one clip's depth stack (padded to a bucket; `length` frames are real)."""
+    """Poses of one clip's depth stack (padded to a bucket; `length` frames are real).
+
+    hand_points: the wrist in each frame's camera coordinates (metres), valid where hand_valid;
+    the points near it are verified before they count (IcpConfig.near_hand_radius_m).
+    """
     if jnp.ndim(depth) != 3 or depth.shape[0] < 1:
         raise ValueError(f"egomotion_clip: depth must have shape [T, H, W], got {jnp.shape(depth)}")
     if tuple(jnp.shape(intrinsics)) != (4,):
@@ -98,11 +113,23 @@ def egomotion_clip(
     length = jnp.asarray(num_frames if length is None else length, jnp.int32)
     if exclude is None:
         exclude = jnp.zeros(depth.shape, bool)
+    if hand_points is None:
+        hand_points = jnp.zeros((num_frames, 3), dtype)
+        hand_valid = jnp.zeros((num_frames,), bool)
+    elif hand_valid is None:
+        hand_valid = jnp.ones((num_frames,), bool)
+    if jnp.shape(hand_points) != (num_frames, 3) or jnp.shape(hand_valid) != (num_frames,):
+        raise ValueError(
+            f"egomotion_clip: hand_points {jnp.shape(hand_points)} and hand_valid "
+            f"{jnp.shape(hand_valid)} must be [{num_frames}, 3] and [{num_frames}]"
+        )
     cfg = config.icp
     eye = jnp.eye(4, dtype=dtype)
     # Every frame's maps at once, outside the scan: vectorised over T, and the scan then carries
     # only the keyframe's index, not a copy of its maps.
-    frames = jax.vmap(lambda d, e: prepare_frame(d, intr, e, config=cfg))(depth, exclude)
+    frames = jax.vmap(lambda d, e, c, v: prepare_frame(d, intr, e, c, v, config=cfg))(
+        depth, exclude, hand_points.astype(dtype), hand_valid
+    )
 
     def step(carry, xs):
         kf_idx, kf_pose, prev_pose, vel, since = carry
@@ -183,6 +210,8 @@ def egomotion_batch(
     intrinsics: Float[Array, "B 4"],
     lengths: Int[Array, " B"],
     exclude: Bool[Array, "B T H W"] | None = None,
+    hand_points: Float[Array, "B T 3"] | None = None,
+    hand_valid: Bool[Array, "B T"] | None = None,
     *,
     config: EgomotionConfig = EgomotionConfig(),
 ) -> EgomotionResult:
@@ -190,6 +219,12 @@ def egomotion_batch(
     `jax.jit(egomotion_batch, static_argnames="config")`."""
     if exclude is None:
         exclude = jnp.zeros(depth.shape, bool)
-    return jax.vmap(lambda d, k, n, e: egomotion_clip(d, k, n, e, config=config))(
-        depth, intrinsics, lengths, exclude
+    b, t = depth.shape[:2]
+    if hand_points is None:
+        hand_points = jnp.zeros((b, t, 3), depth.dtype)
+        hand_valid = jnp.zeros((b, t), bool)
+    elif hand_valid is None:
+        hand_valid = jnp.ones((b, t), bool)
+    return jax.vmap(lambda d, k, n, e, c, v: egomotion_clip(d, k, n, e, c, v, config=config))(
+        depth, intrinsics, lengths, exclude, hand_points, hand_valid
     )

@@ -126,3 +126,20 @@ def test_batch_matches_single_clips_and_does_not_retrace(seq) -> None:
         assert int(res.status.num_pairs[b]) == int(lengths[b]) - 1
     batched(d[::-1], kk, lengths[::-1], ex, config=cfg)
     assert len(traces) == 1
+
+
+def test_hand_points_leave_a_static_clip_as_it_was(seq) -> None:
+    # The near-hand check only re-admits points the rest of the scene explains: on a static
+    # scene, a hand point in the middle of the view must not cost accuracy (and empty hand_valid
+    # frames must change nothing).
+    depth, poses, k = seq
+    n = depth.shape[0]
+    centre = np.array([0.0, 0.1, 0.9], np.float32)
+    hand = jnp.asarray(np.broadcast_to(centre, (n, 3)).copy())
+    valid = jnp.asarray(np.arange(n) % 2 == 0)
+    args = (jnp.asarray(depth), jnp.asarray(k, jnp.float32), jnp.asarray(n, jnp.int32))
+    ex = jnp.zeros(depth.shape, bool)
+    with_hand = _clip(*args, ex, hand, valid, config=EgomotionConfig())
+    te_hand, _ = pose_errors(np.asarray(with_hand.poses, np.float64), poses)
+    te_none, _ = pose_errors(np.asarray(_run(depth, k).poses, np.float64), poses)
+    assert te_hand[-1] < 0.02 and te_hand.max() < max(2 * te_none.max(), 0.02), (te_hand, te_none)

@@ -60,3 +60,31 @@ def test_a_clip_without_hands_fails_alone(corpus: Path, tmp_path: Path) -> None:
     assert records[victim.name].status == "failed"
     assert "hands.json" in records[victim.name].error
     assert sum(r.status == "ok" for r in records.values()) == 4
+
+
+def test_minima_slots_hold_every_minimum_of_a_long_clip() -> None:
+    # A wrist that stops every second for 51 s at 10 fps: about 50 minima, over the old fixed
+    # cap of 32 (which kept only the earliest, so late events had no candidate at all).
+    import functools
+
+    import jax
+    from egoloc_jax.kernels.dynamics import STATUS_OVERFLOW, clip_dynamics
+
+    from egoloc_jax.motion.stage import minima_slots
+
+    fps, n = 10.0, 512
+    t = np.arange(n) / fps
+    x = 0.1 * (t - np.sin(2 * np.pi * t) / (2 * np.pi))  # speed 0 every second
+    wrist = np.stack([x, np.zeros(n), np.full(n, 0.5)], axis=1).astype(np.float32)
+    slots = minima_slots(bucket_for(n), fps)
+    assert slots >= bucket_for(n) / (0.25 * fps) and minima_slots(32, 5.0) == 32
+
+    def dynamics(cap: int):
+        run = jax.jit(functools.partial(clip_dynamics, fps=fps, max_minima=cap))
+        return run(wrist, np.ones(n, bool), n)
+
+    out = dynamics(slots)
+    found = np.asarray(out.minima_t)[np.asarray(out.minima_mask)]
+    assert int(out.status) & STATUS_OVERFLOW == 0
+    assert len(found) >= 45 and found.max() > 0.95 * n, (len(found), found.max())
+    assert int(dynamics(32).status) & STATUS_OVERFLOW

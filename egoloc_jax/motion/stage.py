@@ -12,6 +12,7 @@ A clip that cannot be read is yielded as a failed record with its reason; the st
 from __future__ import annotations
 
 import functools
+import math
 import queue
 import threading
 import time
@@ -24,7 +25,7 @@ import numpy as np
 
 from egoloc_jax.io.corpus import CorpusEntry
 from egoloc_jax.kernels.backproject import backproject_clips
-from egoloc_jax.kernels.dynamics import batched_dynamics
+from egoloc_jax.kernels.dynamics import batched_dynamics, default_separation
 from egoloc_jax.kernels.egomotion import EgomotionConfig, egomotion_batch
 from egoloc_jax.kernels.hand_mask import batched_hand_exclusion
 from egoloc_jax.kernels.trajectory import batched_global_trajectory, fill_gaps
@@ -32,7 +33,16 @@ from egoloc_jax.motion.buckets import DEFAULT_BUCKETS, bucket_for
 from egoloc_jax.motion.inputs import MotionInputs, load_inputs, stack_inputs
 from egoloc_jax.motion.record import ClipMotion
 
-__all__ = ["MotionOptions", "StageTimings", "run_motion"]
+__all__ = ["MotionOptions", "StageTimings", "minima_slots", "run_motion"]
+
+
+def minima_slots(bucket: int, fps: float, floor: int = 32) -> int:
+    """Minima slots for a length bucket: the most minima its frames can hold.
+
+    Minima closer than the dynamics' minimum separation are merged, so a clip of `bucket` frames
+    has at most bucket / separation + 1 of them. Static per (bucket, fps), so it adds no compile.
+    """
+    return max(floor, math.ceil(bucket / default_separation(fps)) + 1)
 
 
 @dataclass(frozen=True)
@@ -44,11 +54,14 @@ class MotionOptions:
     egomotion_2d: camera motion in the 2D mode (egoloc_jax.motion.egomotion2d): "homography" maps
     each frame's wrist into frame 0's image plane before the speed, "none" leaves it, "auto"
     (default) is homography on clips without depth and none on clips with depth run in 2D.
+    max_minima: speed minima kept per clip; None (default) sizes it per length bucket so that no
+    clip can overflow (`minima_slots`). A fixed cap keeps the earliest minima only: 32 cut off
+    the second half of many 30 fps clips of half a minute.
     """
 
     n_adj: int = 2
     n_ac: int = 5
-    max_minima: int = 32
+    max_minima: int | None = None
     frame_budget: int = 512
     force_2d: bool = False
     egomotion_2d: str = "auto"
@@ -74,7 +87,9 @@ def _motion_3d(
 ):
     wrist = backproject_clips(depth, uv, uv_valid, intrinsics)
     exclude = jax.vmap(batched_hand_exclusion)(depth, boxes, box_valid, wrist.depth)
-    ego_out = egomotion_batch(depth, intrinsics, length, exclude, config=ego)
+    ego_out = egomotion_batch(
+        depth, intrinsics, length, exclude, wrist.xyz, wrist.valid, config=ego
+    )
     traj = batched_global_trajectory(wrist.xyz, wrist.valid, length, ego_out.poses, fps=fps)
     dyn = batched_dynamics(
         traj.points, traj.valid, length, fps=fps, n_adj=n_adj, n_ac=n_ac, max_minima=max_minima
@@ -290,9 +305,8 @@ def run_motion(
         }
         shape_key = (key, size)
         start = time.perf_counter()
-        static = dict(
-            fps=fps, n_adj=options.n_adj, n_ac=options.n_ac, max_minima=options.max_minima
-        )
+        max_minima = options.max_minima or minima_slots(batch[0].bucket, fps)
+        static = dict(fps=fps, n_adj=options.n_adj, n_ac=options.n_ac, max_minima=max_minima)
         if mode == "3d":
             out = _motion_3d(
                 jnp.asarray(arrays["depth"]),
