@@ -61,11 +61,16 @@ class IcpConfig:
     near_hand_radius_m: source points closer than this to the hand (`prepare_frame`'s
     hand_point) may be on what the hand moves. With it > 0, `register` runs every level without
     them, then the finest level again from that pose with those of them that it already
-    explains (residual under tukey_c times the median scale of the others): a moving door is
-    left out, a static desk under the hand is kept. A robust loss alone cannot do this where the
-    moved surface is the only one that constrains some direction (a door swinging across a
-    floor and a wall, which leave the slide along their intersection free): it outvotes the
-    few static points that see that direction. 0 turns this off.
+    explains (residual under near_hand_admit times the median scale of the others, decided once
+    at that pose): a moving door is left out, a static desk under the hand is kept. A robust
+    loss alone cannot do this where the moved surface is the only one that constrains some
+    direction (a door swinging across a floor and a wall, which leave the slide along their
+    intersection free): it outvotes the few static points that see that direction. 0 turns
+    this off. A pair is near the hand if either end is (near_hand_target: the keyframe's end
+    too, since a static point landing where the keyframe saw the moved object is as wrong);
+    near_hand_verify=False leaves them out for good. A strict admission (1 sigma) matters:
+    a looser one lets the slowly moving part of a door back in, and its drag accumulates
+    over keyframes (a door clip: 2 sigma doubled the peak error of 1 sigma).
     """
 
     levels: tuple[tuple[int, int, float], ...] = ((8, 4, 0.10), (4, 4, 0.03))
