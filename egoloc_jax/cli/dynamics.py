@@ -15,6 +15,8 @@ import sys
 import time
 from pathlib import Path
 
+from egoloc_jax.cli._motion_args import add_motion_arguments, motion_fields
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -38,13 +40,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--force-2d", action="store_true", help="image-plane dynamics even with depth"
     )
-    parser.add_argument(
-        "--egomotion-2d",
-        choices=("auto", "none", "homography"),
-        default="auto",
-        help="camera motion in the 2D mode: a background homography chained to frame 0, none, or "
-        "auto (homography on clips without depth; default)",
-    )
+    add_motion_arguments(parser)
     parser.add_argument(
         "--frame-budget", type=int, default=512, help="padded frames per batch (default 512)"
     )
@@ -63,13 +59,17 @@ def run(args: argparse.Namespace) -> int:
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     dirs = {p.name: p for p in clip_dirs(args.corpus)}
-    options = MotionOptions(
-        n_adj=args.n_adj,
-        n_ac=args.n_ac,
-        force_2d=args.force_2d,
-        frame_budget=args.frame_budget,
-        egomotion_2d=args.egomotion_2d,
-    )
+    try:
+        options = MotionOptions(
+            n_adj=args.n_adj,
+            n_ac=args.n_ac,
+            force_2d=args.force_2d,
+            frame_budget=args.frame_budget,
+            **motion_fields(args),
+        )
+    except ValueError as exc:
+        print(f"dynamics: {exc}", file=sys.stderr)
+        return 2
     write_motion_options(args.out, options)  # lets `egoloc run --motion-dir` reuse the records
     timings = StageTimings()
     started = time.perf_counter()

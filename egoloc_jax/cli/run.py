@@ -18,6 +18,8 @@ import signal
 import sys
 from pathlib import Path
 
+from egoloc_jax.cli._motion_args import add_motion_arguments, motion_fields
+
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser = subparsers.add_parser(
@@ -160,13 +162,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="reuse the motion records in this folder (`egoloc dynamics --out DIR`, or another "
         "run's OUT/dynamics) when made with the same motion options",
     )
-    parser.add_argument(
-        "--egomotion-2d",
-        choices=("auto", "none", "homography"),
-        default="auto",
-        help="camera motion in the 2D mode: a background homography chained to frame 0, none, or "
-        "auto (homography on clips without depth; default)",
-    )
+    add_motion_arguments(parser)
     parser.add_argument("--no-progress", action="store_true", help="no live progress line")
     parser.set_defaults(func=run)
 
@@ -213,6 +209,12 @@ def run(args: argparse.Namespace) -> int:
             window_stride_s=args.window_stride_s,
             unpaired=args.unpaired,
         )
+        motion = MotionOptions(
+            n_adj=method.n_adj,
+            n_ac=method.n_ac,
+            force_2d=method.sampling == "2d",
+            **motion_fields(args),
+        )
     except ValueError as exc:
         print(f"run: {exc}", file=sys.stderr)
         return 2
@@ -228,12 +230,7 @@ def run(args: argparse.Namespace) -> int:
         save_prompts=args.save_prompts,
         progress=False if args.no_progress else None,
         motion_dir=args.motion_dir,
-        motion=MotionOptions(
-            n_adj=method.n_adj,
-            n_ac=method.n_ac,
-            force_2d=method.sampling == "2d",
-            egomotion_2d=args.egomotion_2d,
-        ),
+        motion=motion,
     )
     summary = run_corpus(args.corpus, args.out, vlm=vlm, options=options)
     print(summary.describe(simulated=vlm.kind == "sim"))

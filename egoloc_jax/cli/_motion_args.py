@@ -1,0 +1,49 @@
+"""The motion-stage options that `egoloc dynamics` and `egoloc run` share, parsed in one place."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from typing import Any
+
+
+def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--egomotion-2d",
+        choices=("auto", "none", "homography"),
+        default="auto",
+        help="camera motion in the 2D mode: a background homography chained to frame 0, none, or "
+        "auto (homography on clips without depth; default)",
+    )
+    parser.add_argument(
+        "--near-hand-radius",
+        type=float,
+        default=None,
+        metavar="M",
+        help="metres around the wrist that the camera registration first leaves out, then admits "
+        "back only where the scene's pose explains them, so a door or drawer the hand moves does "
+        "not drag the camera (default 0.45; 0 registers every point but the hand's)",
+    )
+    parser.add_argument(
+        "--max-minima",
+        type=int,
+        default=None,
+        metavar="N",
+        help="speed minima kept per clip (default: sized per clip length so that none is lost)",
+    )
+
+
+def motion_fields(args: argparse.Namespace) -> dict[str, Any]:
+    """MotionOptions keyword arguments from the shared flags (defaults left to MotionOptions)."""
+    from egoloc_jax.kernels.egomotion import EgomotionConfig
+
+    fields: dict[str, Any] = {"egomotion_2d": args.egomotion_2d, "max_minima": args.max_minima}
+    if args.near_hand_radius is not None:
+        if args.near_hand_radius < 0:
+            raise ValueError(f"--near-hand-radius: must be >= 0, got {args.near_hand_radius}")
+        default = EgomotionConfig()
+        icp = dataclasses.replace(default.icp, near_hand_radius_m=args.near_hand_radius)
+        fields["egomotion"] = dataclasses.replace(default, icp=icp)
+    if args.max_minima is not None and args.max_minima < 1:
+        raise ValueError(f"--max-minima: must be >= 1, got {args.max_minima}")
+    return fields

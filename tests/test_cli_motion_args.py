@@ -1,0 +1,42 @@
+"""The motion flags shared by `egoloc dynamics` and `egoloc run` reach MotionOptions."""
+
+import argparse
+
+import pytest
+from egoloc_jax.kernels.egomotion import EgomotionConfig
+
+from egoloc_jax.cli._motion_args import add_motion_arguments, motion_fields
+from egoloc_jax.motion.stage import MotionOptions
+
+
+def parse(*argv: str) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    add_motion_arguments(parser)
+    return parser.parse_args(list(argv))
+
+
+def test_defaults_leave_motion_options_as_they_are() -> None:
+    assert MotionOptions(**motion_fields(parse())) == MotionOptions()
+
+
+def test_flags_set_the_near_hand_radius_max_minima_and_2d_egomotion() -> None:
+    options = MotionOptions(
+        **motion_fields(
+            parse("--near-hand-radius", "0", "--max-minima", "12", "--egomotion-2d", "none")
+        )
+    )
+    assert options.egomotion.icp.near_hand_radius_m == 0.0
+    assert options.egomotion.icp.loss == EgomotionConfig().icp.loss  # the rest stays the default
+    assert options.max_minima == 12 and options.egomotion_2d == "none"
+
+
+@pytest.mark.parametrize(
+    ("argv", "field"),
+    [
+        (("--near-hand-radius", "-0.1"), "--near-hand-radius"),
+        (("--max-minima", "0"), "--max-minima"),
+    ],
+)
+def test_bad_values_name_the_flag(argv, field) -> None:
+    with pytest.raises(ValueError, match=field):
+        motion_fields(parse(*argv))
