@@ -37,7 +37,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--sim-error-scale",
         type=float,
         default=1.0,
-        help="simulated VLM error scale (default 1; 0 = perfect judge)",
+        help="simulated VLM error scale (default 1; 0 = no injected error, only its 2D perception errs)",
     )
     parser.set_defaults(func=run)
 

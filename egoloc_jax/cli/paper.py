@@ -78,7 +78,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--sim-error-scale",
         type=float,
         default=1.0,
-        help="simulated VLM error scale of every table but the sweep (default 1; 0 = perfect)",
+        help="simulated VLM error scale of every table but the sweep (default 1; 0 = no injected error)",
     )
     parser.add_argument(
         "--sweep-scales",

@@ -143,7 +143,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--sim-error-scale",
         type=float,
         default=1.0,
-        help="simulated VLM: scale of its error rates (0 = perfect judge)",
+        help="simulated VLM: scale of its error rates (0 = no injected error; its 2D perception still errs)",
     )
     parser.add_argument("--sim-seed", type=int, default=0, help="simulated VLM: seed of its errors")
     parser.add_argument(

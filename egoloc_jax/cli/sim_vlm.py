@@ -33,7 +33,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--error-scale",
         type=float,
         default=1.0,
-        help="multiplies every role's error rate; 0 = a perfect judge (default 1)",
+        help="multiplies every role's error rate; 0 = no injected error (default 1)",
     )
     add("--discriminator-error", type=float, default=0.10, help="base rate (default 0.10)")
     add("--localizer-error", type=float, default=0.15, help="rate at 2x2, grows with tiles (0.15)")

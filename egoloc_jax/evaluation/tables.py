@@ -490,7 +490,7 @@ def build_tables(
                     "sweep",
                     "Error-rate sweep",
                     "Ours (N_adj=2) as the simulated VLM's error rates are scaled "
-                    f"(0 = a perfect judge, 1 = the default rates), on the {desk_corpus}. "
+                    f"(0 = no injected error, its 2D perception still errs; 1 = the default rates), on the {desk_corpus}. "
                     f"{SIMULATED_VLM_NOTE} {LEGEND_MD}",
                     ("error scale",),
                     METRIC_COLUMNS_FULL,

@@ -29,7 +29,8 @@ class SimVLMConfig:
 
     Error rates are the hallucination stand-ins of each role; the localizer's rate is quoted for a
     2 x 2 grid and grows with the tile count (errors.py). `error_scale` multiplies every rate, so 0
-    makes a perfect judge whose only mistakes are those of its 2D perception.
+    injects no error: its only mistakes are those of its 2D perception (a perfect judge, for
+    checking the method's logic, is egoloc_jax.evaluation.perfect_judge).
     """
 
     host: str = "127.0.0.1"
