@@ -65,10 +65,11 @@ async def localize_all(records, truth, config: MethodConfig, trials: int, seed: 
             continue
         gt = truth[name]
         judge = PerfectJudge(in_contact_flags(gt.annotations, gt.num_frames))
+        pools = motion.anchor_pools()
         for trial in range(trials):
             found = await localize_clip(
                 config,
-                pools=motion.anchor_pools(),
+                pools=pools,
                 roles=judge,
                 draw=anchor_drawer(seed, trial, name, config.n_ac),
                 hands=None,
@@ -89,7 +90,7 @@ async def localize_all(records, truth, config: MethodConfig, trials: int, seed: 
                     "calls": [c.to_json() for c in found.calls],
                     "raw_contact": list(found.raw_contact),
                     "raw_separation": list(found.raw_separation),
-                    "n_pools": len(motion.anchor_pools()),
+                    "n_pools": len(pools),
                 }
             )
     return lines

@@ -37,13 +37,13 @@ def motion_fields(args: argparse.Namespace) -> dict[str, Any]:
     """MotionOptions keyword arguments from the shared flags (defaults left to MotionOptions)."""
     from egoloc_jax.kernels.egomotion import EgomotionConfig
 
+    if args.near_hand_radius is not None and args.near_hand_radius < 0:
+        raise ValueError(f"--near-hand-radius: must be >= 0, got {args.near_hand_radius}")
+    if args.max_minima is not None and args.max_minima < 1:
+        raise ValueError(f"--max-minima: must be >= 1, got {args.max_minima}")
     fields: dict[str, Any] = {"egomotion_2d": args.egomotion_2d, "max_minima": args.max_minima}
     if args.near_hand_radius is not None:
-        if args.near_hand_radius < 0:
-            raise ValueError(f"--near-hand-radius: must be >= 0, got {args.near_hand_radius}")
         default = EgomotionConfig()
         icp = dataclasses.replace(default.icp, near_hand_radius_m=args.near_hand_radius)
         fields["egomotion"] = dataclasses.replace(default, icp=icp)
-    if args.max_minima is not None and args.max_minima < 1:
-        raise ValueError(f"--max-minima: must be >= 1, got {args.max_minima}")
     return fields

@@ -6,6 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
+from egoloc_jax.pipeline.events import UNPAIRED
+
 __all__ = ["Anchors", "DiscView", "Feedback", "MethodConfig", "Sampling", "Strategy", "Unpaired"]
 
 Feedback = Literal["none", "check", "check+icl"]
@@ -82,8 +84,8 @@ class MethodConfig:
             raise ValueError(
                 f"disc_view: expected one of {list(DISC_VIEWS)}, got {self.disc_view!r}"
             )
-        if self.unpaired not in ("drop", "keep"):
-            raise ValueError(f"unpaired: expected 'drop' or 'keep', got {self.unpaired!r}")
+        if self.unpaired not in UNPAIRED:
+            raise ValueError(f"unpaired: expected one of {list(UNPAIRED)}, got {self.unpaired!r}")
         if not self.window_stride_s >= 0:
             raise ValueError(f"window_stride_s must be >= 0, got {self.window_stride_s}")
         if self.strategy == "tpivot" and not 2 <= self.n_adj <= 4:

@@ -39,9 +39,8 @@ class Timeline:
     contact: tuple[int, ...]
     separation: tuple[int, ...]
     segments: tuple[tuple[int, int], ...]
-    dropped: tuple[
-        tuple[str, int], ...
-    ]  # doubled events left out of the segments, as (kind, frame)
+    # Doubled events left out of the segments, as (kind, frame).
+    dropped: tuple[tuple[str, int], ...]
 
 
 def merge_transitions(frames: Iterable[int], *, merge_within: int) -> list[int]:
