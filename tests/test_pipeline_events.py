@@ -2,7 +2,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from egoloc_jax.pipeline.events import merge_transitions, pair_segments
+from egoloc_jax.pipeline.events import merge_confirmed, merge_transitions, pair_segments
 
 
 def test_merge_keeps_lower_median_of_close_frames() -> None:
@@ -104,3 +104,79 @@ def test_keep_unpaired_is_drop_plus_the_dropped(contacts, separations, merge_wit
         extra = sorted(set(kept) - set(dropped))
         assert set(dropped) <= set(kept) and list(kept) == sorted(kept)
         assert extra == sorted(f for k, f in drop.dropped if k == kind)
+
+
+def test_confirmed_contact_outranks_an_earlier_unconfirmed_one() -> None:
+    # A second-round answer at 3 (unchecked) and a checker-accepted contact at 10.
+    tl = pair_segments(
+        [3, 10], [20], num_frames=40, merge_within=2, contact_confirmed=[False, True]
+    )
+    assert tl.segments == ((10, 20),)
+    assert tl.dropped == (("contact", 3),)
+
+
+def test_unconfirmed_later_contact_is_dropped_as_before() -> None:
+    tl = pair_segments(
+        [3, 10], [20], num_frames=40, merge_within=2, contact_confirmed=[True, False]
+    )
+    assert tl.segments == ((3, 20),)
+    assert tl.dropped == (("contact", 10),)
+
+
+def test_confirmed_later_separation_moves_the_segment_end() -> None:
+    tl = pair_segments(
+        [5], [9, 17], num_frames=40, merge_within=2, separation_confirmed=[False, True]
+    )
+    assert tl.segments == ((5, 17),)
+    assert tl.separation == (17,)
+    assert tl.dropped == (("separation", 9),)
+
+
+def test_equal_confirmation_keeps_the_earlier() -> None:
+    for marks in ([True, True], [False, False]):
+        tl = pair_segments([10], [20, 30], num_frames=40, separation_confirmed=marks)
+        assert tl.segments == ((10, 20),)
+
+
+def test_merged_group_stands_at_its_confirmed_members() -> None:
+    assert merge_confirmed([10, 11, 12], [False, False, True], merge_within=3) == [(12, True)]
+    assert merge_confirmed([10, 11, 12], None, merge_within=3) == [(11, True)]
+    assert merge_confirmed([10, 11], [False, False], merge_within=3) == [(10, False)]
+    with pytest.raises(ValueError, match="confirmation marks"):
+        merge_confirmed([10, 11], [True], merge_within=3)
+
+
+@given(
+    st.lists(st.tuples(st.integers(0, 199), st.booleans()), max_size=8),
+    st.lists(st.tuples(st.integers(0, 199), st.booleans()), max_size=8),
+    st.integers(0, 5),
+)
+def test_confirmed_pairing_keeps_segments_ordered_and_events_consistent(
+    contacts, separations, merge_within
+) -> None:
+    tl = pair_segments(
+        [f for f, _ in contacts],
+        [f for f, _ in separations],
+        num_frames=200,
+        merge_within=merge_within,
+        contact_confirmed=[c for _, c in contacts],
+        separation_confirmed=[c for _, c in separations],
+    )
+    previous_end = 0
+    for start, end in tl.segments:
+        assert 0 <= start < end <= 200
+        assert start >= previous_end
+        previous_end = end
+    starts = {s for s, _ in tl.segments}
+    ends = {e for _, e in tl.segments}
+    assert set(tl.contact) <= starts
+    assert set(tl.separation) <= ends
+    # With every mark equal the rule is the unmarked one.
+    if len({c for _, c in contacts + separations}) <= 1:
+        plain = pair_segments(
+            [f for f, _ in contacts],
+            [f for f, _ in separations],
+            num_frames=200,
+            merge_within=merge_within,
+        )
+        assert plain.segments == tl.segments

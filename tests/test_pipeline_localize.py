@@ -196,3 +196,50 @@ async def test_unpaired_keep_reports_a_contact_whose_separation_was_missed() -> 
     assert found["drop"].timeline.contact == (10,)
     assert found["keep"].timeline.contact == (10, 35)
     assert found["keep"].timeline.segments == found["drop"].timeline.segments == ((10, 50),)
+
+
+class SpuriousFirstContactRoles(ScriptedRoles):
+    """Like ScriptedRoles, but the first minimum's window (frames 2 to 5, all apart) is seen as a
+    contact and localized at its first tile: the checker rejects it, and the second round's
+    unchecked answer is a false contact at frame 3."""
+
+    async def discriminate(self, *, minimum: int, anchor: int, window):
+        if minimum == 0:
+            return "contact", Exchange("discriminator", minimum, anchor, window.frames, "contact")
+        return await super().discriminate(minimum=minimum, anchor=anchor, window=window)
+
+    async def localize(self, *, minimum, anchor, window, transition, round_index, rejected_tile):
+        if minimum == 0:
+            tile = 1 if round_index == 1 else 2
+            return tile, Exchange("localizer", minimum, anchor, window.frames, tile)
+        return await super().localize(
+            minimum=minimum,
+            anchor=anchor,
+            window=window,
+            transition=transition,
+            round_index=round_index,
+            rejected_tile=rejected_tile,
+        )
+
+
+async def test_checked_contact_outranks_an_unchecked_second_round_one() -> None:
+    flags = contact_timeline(30, 10, 20)
+    pools = [
+        AnchorPool(frames=(3,), weights=(1.0,)),
+        AnchorPool(frames=(10,), weights=(1.0,)),
+        AnchorPool(frames=(20,), weights=(1.0,)),
+    ]
+    result = await localize_minima(
+        pools,
+        SpuriousFirstContactRoles(flags),
+        first_available,
+        num_frames=30,
+        fps=5.0,
+        config=MethodConfig(),
+    )
+    assert result.raw_contact == (3, 10)
+    assert result.raw_contact_confirmed == (False, True)
+    assert result.raw_separation_confirmed == (True,)
+    # The earlier, unchecked contact used to stand; the checked one does now.
+    assert result.timeline.segments == ((10, 20),)
+    assert result.timeline.dropped == (("contact", 3),)

@@ -6,12 +6,18 @@ timeline, by rules that are documented here and in the README:
 
 - Merging: transitions of the same kind closer than `merge_within` frames are one transition; the
   merged frame is the lower median of the group.
+- Confirmation: a transition may be marked confirmed (the checker accepted the localizer's first
+  answer) or not (the feedback round's answer, which nobody checked, or a run without the
+  checker). A merged group is confirmed if any member is, and its frame is then the lower median
+  of its confirmed members. With no marks every transition counts as confirmed.
 - Pairing: walk the merged transitions in time order with an in-contact state.
-  - a contact while apart opens a segment; a second contact while in contact is a doubled event
-    and is dropped (the earlier one stands);
+  - a contact while apart opens a segment; a second contact while in contact is a doubled event:
+    one of the two is dropped, the unconfirmed one if only one is confirmed, else the later one
+    (the earlier one stands);
   - a separation while in contact closes the segment; a separation while apart is either the clip
     starting in contact (the first event of the clip: the segment starts at frame 0) or a doubled
-    separation (dropped: the earlier one stands);
+    separation: the unconfirmed one of the two is dropped, else the later one (a confirmed later
+    separation moves the segment's end to it);
   - a segment still open at the end of the clip closes at `num_frames`.
   A segment is `[contact, separation]` with the separation exclusive: the hand is in contact on
   frames contact .. separation - 1, the convention of the ground truth (docs/vlm_contract.md).
@@ -27,7 +33,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-__all__ = ["UNPAIRED", "Timeline", "merge_transitions", "pair_segments"]
+__all__ = ["UNPAIRED", "Timeline", "merge_confirmed", "merge_transitions", "pair_segments"]
 
 UNPAIRED = ("drop", "keep")
 
@@ -45,18 +51,36 @@ class Timeline:
 
 def merge_transitions(frames: Iterable[int], *, merge_within: int) -> list[int]:
     """Merge frames closer than `merge_within` to their neighbour into one, the group's lower median."""
+    return [frame for frame, _ in merge_confirmed(frames, None, merge_within=merge_within)]
+
+
+def merge_confirmed(
+    frames: Iterable[int], confirmed: Iterable[bool] | None, *, merge_within: int
+) -> list[tuple[int, bool]]:
+    """Merge as `merge_transitions`, carrying each transition's confirmation (module docstring):
+    a group is confirmed if any member is, and stands at the lower median of those members."""
     if merge_within < 0:
         raise ValueError(f"merge_within must be >= 0, got {merge_within}")
-    ordered = sorted(int(f) for f in frames)
-    merged: list[int] = []
-    group: list[int] = []
-    for frame in ordered:
-        if group and frame - group[-1] >= merge_within:
-            merged.append(group[(len(group) - 1) // 2])
+    frames = [int(f) for f in frames]
+    marks = [True] * len(frames) if confirmed is None else [bool(c) for c in confirmed]
+    if len(marks) != len(frames):
+        raise ValueError(f"{len(marks)} confirmation marks for {len(frames)} transitions")
+    ordered = sorted(zip(frames, marks, strict=True))
+    merged: list[tuple[int, bool]] = []
+    group: list[tuple[int, bool]] = []
+
+    def close() -> None:
+        sure = [f for f, c in group if c]
+        members = sure or [f for f, _ in group]
+        merged.append((members[(len(members) - 1) // 2], bool(sure)))
+
+    for frame, mark in ordered:
+        if group and frame - group[-1][0] >= merge_within:
+            close()
             group = []
-        group.append(frame)
+        group.append((frame, mark))
     if group:
-        merged.append(group[(len(group) - 1) // 2])
+        close()
     return merged
 
 
@@ -67,14 +91,22 @@ def pair_segments(
     num_frames: int,
     merge_within: int = 1,
     unpaired: str = "drop",
+    contact_confirmed: Iterable[bool] | None = None,
+    separation_confirmed: Iterable[bool] | None = None,
 ) -> Timeline:
-    """Merge and pair the transitions of one clip (see the module docstring for the rules)."""
+    """Merge and pair the transitions of one clip (see the module docstring for the rules).
+
+    contact_confirmed, separation_confirmed: one mark per transition, in the order given; None
+    marks them all confirmed.
+    """
     if unpaired not in UNPAIRED:
         raise ValueError(f"unpaired: expected one of {list(UNPAIRED)}, got {unpaired!r}")
     if num_frames <= 0:
         raise ValueError(f"num_frames must be positive, got {num_frames}")
-    merged_c = merge_transitions(contacts, merge_within=merge_within)
-    merged_s = merge_transitions(separations, merge_within=merge_within)
+    marked_c = merge_confirmed(contacts, contact_confirmed, merge_within=merge_within)
+    marked_s = merge_confirmed(separations, separation_confirmed, merge_within=merge_within)
+    merged_c = [f for f, _ in marked_c]
+    merged_s = [f for f, _ in marked_s]
     for kind, frames in (("contact", merged_c), ("separation", merged_s)):
         for f in frames:
             if not 0 <= f < num_frames:
@@ -82,30 +114,42 @@ def pair_segments(
     # A contact and a separation on the same frame: the separation closes what was open before the
     # contact opens a new segment only if a segment is open; sorting separations first does that.
     events = sorted(
-        [(f, 1, "contact") for f in merged_c] + [(f, 0, "separation") for f in merged_s]
+        [(f, 1, "contact", c) for f, c in marked_c] + [(f, 0, "separation", c) for f, c in marked_s]
     )
     segments: list[tuple[int, int]] = []
     kept_c: list[int] = []
     kept_s: list[int] = []
     dropped: list[tuple[str, int]] = []
     open_at: int | None = None
-    for index, (frame, _, kind) in enumerate(events):
+    open_sure = False  # the open segment's contact is confirmed
+    end_sure = True  # the last segment's separation is confirmed
+    for index, (frame, _, kind, sure) in enumerate(events):
         if kind == "contact":
             if open_at is None:
-                open_at = frame
+                open_at, open_sure = frame, sure
                 kept_c.append(frame)
+            elif sure and not open_sure:
+                dropped.append((kind, open_at))
+                open_at, open_sure = frame, sure
+                kept_c[-1] = frame
             else:
                 dropped.append((kind, frame))
         elif open_at is not None:
             if frame > open_at:
                 segments.append((open_at, frame))
                 kept_s.append(frame)
-                open_at = None
+                open_at, end_sure = None, sure
             else:
                 dropped.append((kind, frame))
         elif index == 0 and frame > 0:
             segments.append((0, frame))
             kept_s.append(frame)
+            end_sure = sure
+        elif segments and sure and not end_sure:
+            dropped.append((kind, kept_s[-1]))
+            segments[-1] = (segments[-1][0], frame)
+            kept_s[-1] = frame
+            end_sure = True
         else:
             dropped.append((kind, frame))
     if open_at is not None:

@@ -3,7 +3,9 @@
 For each velocity minimum: sample an anchor among its candidates (a sampled one leaves the pool),
 ask the discriminator; on "neither" resample, at most n_ac times; otherwise ask the localizer, then
 the checker; on a "no", run the second localizer round with the rejected frame as a negative
-example, whose answer is final. Then merge and pair the events of all minima.
+example, whose answer is final. Then merge and pair the events of all minima; where two of them
+are one doubled event, a transition the checker accepted outranks a second-round answer, which
+nobody checked (egoloc_jax.pipeline.events).
 
 The VLM is reached through a `RoleCaller`, so this module knows nothing of HTTP, images or caches;
 `egoloc_jax.pipeline.vlm_roles` is the implementation over the orchestrator.
@@ -103,6 +105,9 @@ class Localization:
     calls: tuple[Exchange, ...]
     raw_contact: tuple[int, ...]
     raw_separation: tuple[int, ...]
+    # Per raw transition: the checker accepted it (False: the feedback round's answer, or no check).
+    raw_contact_confirmed: tuple[bool, ...] = ()
+    raw_separation_confirmed: tuple[bool, ...] = ()
 
 
 async def localize_minima(
@@ -117,6 +122,7 @@ async def localize_minima(
     """Run stages 3 to 8 over every minimum of one clip."""
     calls: list[Exchange] = []
     found: dict[str, list[int]] = {"contact": [], "separation": []}
+    confirmed: dict[str, list[bool]] = {"contact": [], "separation": []}
     stride = config.window_stride(fps)
     for m, pool in enumerate(pools):
         weights = np.asarray(pool.weights, dtype=np.float64)
@@ -134,11 +140,11 @@ async def localize_minima(
             calls.append(exchange)
             if transition not in ("contact", "separation"):
                 continue  # "neither": resample from this minimum's remaining candidates
-            frame = await _localize_with_feedback(
+            frame, accepted = await _localize_with_feedback(
                 roles, calls, m, anchor, window, transition, config
             )
-            if frame is not None:
-                found[transition].append(frame)
+            found[transition].append(frame)
+            confirmed[transition].append(accepted)
             break
     timeline = pair_segments(
         found["contact"],
@@ -146,12 +152,16 @@ async def localize_minima(
         num_frames=num_frames,
         merge_within=config.merge_within_frames(fps),
         unpaired=config.unpaired,
+        contact_confirmed=confirmed["contact"],
+        separation_confirmed=confirmed["separation"],
     )
     return Localization(
         timeline=timeline,
         calls=tuple(calls),
         raw_contact=tuple(found["contact"]),
         raw_separation=tuple(found["separation"]),
+        raw_contact_confirmed=tuple(confirmed["contact"]),
+        raw_separation_confirmed=tuple(confirmed["separation"]),
     )
 
 
@@ -163,7 +173,8 @@ async def _localize_with_feedback(
     window: Window,
     transition: str,
     config: MethodConfig,
-) -> int | None:
+) -> tuple[int, bool]:
+    """The transition's frame, and whether the checker accepted it."""
     tile, exchange = await roles.localize(
         minimum=minimum,
         anchor=anchor,
@@ -174,7 +185,7 @@ async def _localize_with_feedback(
     )
     calls.append(exchange)
     if config.feedback == "none":
-        return window.transition_frame(tile)
+        return window.transition_frame(tile), False
     # The checker is shown the frame the localizer picked; the reported frame is the transition's
     # estimate from that tile (the same frame unless the window is strided).
     accepted, exchange = await roles.check(
@@ -182,7 +193,7 @@ async def _localize_with_feedback(
     )
     calls.append(exchange)
     if accepted:
-        return window.transition_frame(tile)
+        return window.transition_frame(tile), True
     # One feedback round. With in-context learning (the paper's method) the rejected frame goes
     # with the grid as a negative example; with the visual check alone the localizer is asked again.
     second_tile, exchange = await roles.localize(
@@ -194,4 +205,5 @@ async def _localize_with_feedback(
         rejected_tile=tile if config.feedback == "check+icl" else None,
     )
     calls.append(exchange)
-    return window.transition_frame(second_tile)  # one feedback round: the second answer is final
+    # One feedback round: the second answer is final, and unchecked.
+    return window.transition_frame(second_tile), False

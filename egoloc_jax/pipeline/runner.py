@@ -293,6 +293,8 @@ class _Run:
                 usage=_usage_of(calls) | {"wall_s": time.perf_counter() - start},
                 raw_contact=list(found.raw_contact),
                 raw_separation=list(found.raw_separation),
+                raw_contact_confirmed=list(found.raw_contact_confirmed),
+                raw_separation_confirmed=list(found.raw_separation_confirmed),
             )
         except Draining:
             return  # stopped mid-clip: no line, so a resumed run redoes it (its answers are cached)
