@@ -82,9 +82,14 @@ class PerceptionParams:
     # while a real gap shows the neutral desk or wall: skin reaches through unclassified pixels
     # that are not neutral (and not so dark that their hue is noise), at most this far (per
     # 480 px). A gap of one source pixel can be bridged; that is not a gap a viewer would trust.
+    # Pictures under bridge_min_scale * 480 px (short side) are not bridged: grid tiles of 3 x 3
+    # and larger grids. It was 0.5, which left out the discriminator's pair of enlarged crops
+    # (229 px after the JPEG size policy): there the band is 3 to 4 px, and skin closed on a
+    # blue object read as apart (discriminator crops of 40 DeskTIL-like clips: contact crops read
+    # apart 8.9% -> 5.8%, apart crops read as contact unchanged at 15.1%).
     bridge_sat_min: float = 0.15
     bridge_val_min: float = 0.25
-    bridge_min_scale: float = 0.5
+    bridge_min_scale: float = 0.4
     bridge_px: float = 10.0
     # Pictures are judged at most this large (short side): a VLM sees a downscaled image too, the
     # discriminator's crops arrive enlarged, and the cost grows with the pixel count.
