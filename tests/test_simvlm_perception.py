@@ -164,3 +164,10 @@ def test_an_object_cut_by_the_picture_edge_needs_a_grip_not_a_long_touch() -> No
     whole[60:180, 20:26] = palette.OBJECT_COLOURS[0]
     whole[40:180, 26:90] = palette.SKIN
     assert judge_contact(cv2.cvtColor(whole, cv2.COLOR_RGB2BGR)).in_contact
+
+
+def test_objects_seen_and_touched_are_named() -> None:
+    touch = seen(draw_hand_scene(0, seed=2))
+    apart = seen(draw_hand_scene(12, seed=1))
+    assert touch.objects_touched == ("red",) and touch.objects_seen == ("red",)
+    assert apart.objects_touched == () and apart.objects_seen == ("red",)

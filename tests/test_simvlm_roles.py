@@ -162,3 +162,44 @@ def test_requests_that_break_the_contract_name_the_field() -> None:
     bare = {k: v for k, v in good.items() if k != "response_format"}
     bare["messages"] = [{"role": "system", "content": "Be careful."}, good["messages"][1]]
     assert parse_request(bare).role == "checker"
+
+
+def _holding(touched: tuple[str, ...], seen: tuple[str, ...]) -> ContactState:
+    return ContactState(
+        True, 0.9, True, True, 0.0, 40, 180.0, touched[0], objects_seen=seen,
+        objects_touched=touched,
+    )  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("before", "after", "expected"),
+    [
+        # Let go of the red object, which stays in view, and now over a blue one not seen before.
+        ((("red",), ("red",)), (("blue",), ("blue", "red")), "separation"),
+        # Over a red object, then closed on a blue one that sat untouched in view before.
+        ((("red",), ("blue", "red")), (("blue",), ("blue",)), "contact"),
+        # Both readings fit: no call.
+        ((("red",), ("blue", "red")), (("blue",), ("blue", "red")), "neither"),
+        # The same object held throughout.
+        ((("red",), ("blue", "red")), (("red",), ("blue", "red")), "neither"),
+    ],
+)
+def test_discriminator_tells_objects_apart_when_the_hand_touches_in_both(
+    before, after, expected
+) -> None:
+    from egoloc_jax.simvlm.judge import _state_change
+
+    assert _state_change(_holding(*before), _holding(*after)) == expected
+
+
+def test_discriminator_sees_a_hand_move_from_one_object_to_another() -> None:
+    import cv2
+
+    from egoloc_jax.synth import palette
+
+    on_blue = draw_hand_scene(0, object_index=1, seed=3).copy()
+    red = tuple(int(c) for c in palette.OBJECT_COLOURS[0])
+    cv2.rectangle(on_blue, (255, 185), (300, 225), red, -1)  # the red box, let go, in view
+    out = answer(chat_body("discriminator", [url(compose_pair(TOUCH, on_blue))]))
+    assert out["answer"] == "separation"
+    assert "red" in out["reasoning"] and "blue" in out["reasoning"]

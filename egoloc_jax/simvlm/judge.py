@@ -1,7 +1,11 @@
 """The three roles, judged from perceived contact states, then passed through the error model.
 
 - Discriminator: the left crop's state against the right crop's: apart then touching is contact,
-  touching then apart is separation, no change is neither.
+  touching then apart is separation. Touching in both, it tells which objects: the hand on an
+  object at the left that sits untouched at the right (and on no new one) has let go of it,
+  separation; on an object at the right that sat untouched at the left (and has let go of none),
+  it has taken hold, contact; both or neither of these is no change, neither. A VLM reads a hand
+  that let go of a cup and now hovers over the box beside it the same way.
 - Localizer: the first tile where the state becomes in-contact (contact) or becomes not-in-contact
   after contact (separation). With no such change visible, the tile whose state is the most
   ambiguous, ties going to the middle. In the second round the rejected tile is never answered.
@@ -16,8 +20,8 @@ The ablations' discriminator views and the baselines' request kinds (docs/baseli
   let go, the checker's "just released" test), anything else "neither". Right when the anchor lies
   just after a contact or a separation; wrong, for example, on a frame in the middle of a grasp
   whose window holds the separation.
-- Discriminator shown a grid: the states of the tiles in order; the first change decides
-  (apart to touching: contact; touching to apart: separation); no change: neither.
+- Discriminator shown a grid: the states of the tiles in order; the first change between
+  neighbouring tiles decides, read as in the two-crop view; no change: neither.
 - T-PIVOT: the localizer's rule on T-PIVOT's grid (tiles abut; the numbers are in circles).
 - GreedyVLM: every change of state along the whole-clip grid, as lists of contact tiles (first
   touching after apart) and separation tiles (first apart after touching).
@@ -112,7 +116,7 @@ def judge_request(
         left, right = split_pair(first)
         sl, sr = judge_contact(left, params), judge_contact(right, params)
         return _discriminator_verdict(
-            _change(sl.in_contact, sr.in_contact),
+            _state_change(sl, sr),
             key,
             errors,
             (sl, sr),
@@ -186,6 +190,22 @@ def _change(before: bool, after: bool) -> str:
     if before == after:
         return "neither"
     return "contact" if after else "separation"
+
+
+def _state_change(before: ContactState, after: ContactState) -> str:
+    """The transition between two perceived states, telling objects apart when the hand touches
+    one in both (the module docstring)."""
+    seen = _change(before.in_contact, after.in_contact)
+    if seen != "neither" or not before.in_contact:
+        return seen
+    held, holds = set(before.objects_touched), set(after.objects_touched)
+    let_go = (held - holds) & set(after.objects_seen)
+    taken = (holds - held) & set(before.objects_seen)
+    if let_go and not taken:
+        return "separation"
+    if taken and not let_go:
+        return "contact"
+    return "neither"
 
 
 def _discriminator_verdict(
@@ -266,7 +286,7 @@ def _discriminate_grid(
     tiles, states = _grid_states(parsed, image, params)
     seen = "neither"
     for k in range(1, tiles):
-        seen = _change(states[k - 1].in_contact, states[k].in_contact)
+        seen = _state_change(states[k - 1], states[k])
         if seen != "neither":
             break
     seq = ", ".join(f"{k + 1} {_word(s)}" for k, s in enumerate(states))

@@ -112,6 +112,10 @@ class ContactState:
     touch_px: int
     coverage_deg: float
     object_name: str | None
+    # Every object colour in the picture, and those the hand is in contact with (sorted names):
+    # the discriminator tells "let go of one object, now over another" from "no change" by them.
+    objects_seen: tuple[str, ...] = ()
+    objects_touched: tuple[str, ...] = ()
 
     def describe(self) -> str:
         if not self.hand_visible:
@@ -237,6 +241,8 @@ def judge_contact(image_bgr: np.ndarray, params: PerceptionParams | None = None)
     erode_kernel = np.ones((3, 3), np.uint8)
 
     best: tuple[float, int, float, str | None] = (0.0, 0, 0.0, None)
+    seen: set[str] = set()
+    touched: set[str] = set()
     any_object = np.zeros((h, w), dtype=bool)
     counts = np.bincount((obj_raw.ravel().astype(np.int16) + 1), minlength=len(OBJECT_NAMES) + 1)
     for cls in np.nonzero(counts[1:] >= min_obj)[0]:
@@ -252,6 +258,7 @@ def judge_contact(image_bgr: np.ndarray, params: PerceptionParams | None = None)
             y1, x1 = min(y + bh + 1, h), min(x + bw + 1, w)
             comp = labels[y0:y1, x0:x1] == i
             any_object[y0:y1, x0:x1] |= comp
+            seen.add(OBJECT_NAMES[int(cls)])
             eroded = cv2.erode(comp.astype(np.uint8), erode_kernel, borderValue=1).astype(bool)
             boundary = comp & ~eroded
             perimeter = max(int(boundary.sum()), 1)
@@ -283,6 +290,7 @@ def judge_contact(image_bgr: np.ndarray, params: PerceptionParams | None = None)
             )
             if closed or lying_across:
                 score = 0.5 + 0.5 * quality
+                touched.add(OBJECT_NAMES[int(cls)])
             else:
                 score = 0.38 + 0.11 * quality
             if score > best[0]:
@@ -321,4 +329,6 @@ def judge_contact(image_bgr: np.ndarray, params: PerceptionParams | None = None)
         touch_px=touch_px,
         coverage_deg=coverage,
         object_name=name,
+        objects_seen=tuple(sorted(seen)),
+        objects_touched=tuple(sorted(touched)),
     )
