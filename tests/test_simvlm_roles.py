@@ -187,9 +187,9 @@ def _holding(touched: tuple[str, ...], seen: tuple[str, ...]) -> ContactState:
 def test_discriminator_tells_objects_apart_when_the_hand_touches_in_both(
     before, after, expected
 ) -> None:
-    from egoloc_jax.simvlm.judge import _state_change
+    from egoloc_jax.simvlm.judge import state_change
 
-    assert _state_change(_holding(*before), _holding(*after)) == expected
+    assert state_change(_holding(*before), _holding(*after)) == expected
 
 
 def test_discriminator_sees_a_hand_move_from_one_object_to_another() -> None:

@@ -42,7 +42,7 @@ from egoloc_jax.simvlm.images import decode_data_url, split_grid, split_pair
 from egoloc_jax.simvlm.perception import ContactState, PerceptionParams, judge_contact
 from egoloc_jax.simvlm.request import ParsedRequest, RequestError
 
-__all__ = ["Judgement", "greedy_events", "judge_request", "localize"]
+__all__ = ["Judgement", "greedy_events", "judge_request", "localize", "state_change"]
 
 # How near a free hand must be to an object, as a fraction of the frame diagonal, for the checker to
 # call it "just released".
@@ -116,7 +116,7 @@ def judge_request(
         left, right = split_pair(first)
         sl, sr = judge_contact(left, params), judge_contact(right, params)
         return _discriminator_verdict(
-            _state_change(sl, sr),
+            state_change(sl, sr),
             key,
             errors,
             (sl, sr),
@@ -192,7 +192,7 @@ def _change(before: bool, after: bool) -> str:
     return "contact" if after else "separation"
 
 
-def _state_change(before: ContactState, after: ContactState) -> str:
+def state_change(before: ContactState, after: ContactState) -> str:
     """The transition between two perceived states, telling objects apart when the hand touches
     one in both (the module docstring)."""
     seen = _change(before.in_contact, after.in_contact)
@@ -286,7 +286,7 @@ def _discriminate_grid(
     tiles, states = _grid_states(parsed, image, params)
     seen = "neither"
     for k in range(1, tiles):
-        seen = _state_change(states[k - 1], states[k])
+        seen = state_change(states[k - 1], states[k])
         if seen != "neither":
             break
     seq = ", ".join(f"{k + 1} {_word(s)}" for k, s in enumerate(states))

@@ -85,8 +85,8 @@ class PerceptionParams:
     # Pictures under bridge_min_scale * 480 px (short side) are not bridged: grid tiles of 3 x 3
     # and larger grids. It was 0.5, which left out the discriminator's pair of enlarged crops
     # (229 px after the JPEG size policy): there the band is 3 to 4 px, and skin closed on a
-    # blue object read as apart (discriminator crops of 40 DeskTIL-like clips: contact crops read
-    # apart 8.9% -> 5.8%, apart crops read as contact unchanged at 15.1%).
+    # blue object read as apart (`python -m benchmarks.sim_perception`, 40 DeskTIL-like clips:
+    # contact crops read apart 9.2% -> 6.1%, apart crops read as contact unchanged at 14.4%).
     bridge_sat_min: float = 0.15
     bridge_val_min: float = 0.25
     bridge_min_scale: float = 0.4
