@@ -9,11 +9,18 @@ ground truth (drift, anchor recall). Compile time is reported apart; steady stat
 the repeats after it. Also printed: the floor of reading the packed depth once.
 
     python -m benchmarks.bench_dynamics [--corpus DIR] [--clips 16] [--baseline-clips 4]
+        [--limit N] [--icp-levels "8,3,0.10;4,3,0.03"]
+
+--limit uses the corpus's first N clips; --icp-levels replaces the registration's levels
+(stride, iterations, rejection distance in metres, coarse to fine) to weigh speed against drift;
+--baseline-clips 0 skips the Open3D loop.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import itertools
 import json
 import statistics
 import sys
@@ -54,14 +61,39 @@ def read_floor(corpus: Path) -> tuple[float, int]:
     return time.perf_counter() - start, frames
 
 
-def ours(corpus: Path, repeats: int) -> dict:
+def parse_levels(spec: str) -> tuple[tuple[int, int, float], ...]:
+    try:
+        levels = tuple(
+            (int(a), int(b), float(c))
+            for a, b, c in (part.split(",") for part in spec.split(";") if part.strip())
+        )
+    except ValueError as exc:
+        raise SystemExit(f"--icp-levels {spec!r}: expected 'stride,iterations,metres;...'") from exc
+    if not levels:
+        raise SystemExit(f"--icp-levels {spec!r}: no level")
+    return levels
+
+
+def motion_options(levels: tuple[tuple[int, int, float], ...] | None) -> MotionOptions:
+    options = MotionOptions()
+    if levels is None:
+        return options
+    icp = dataclasses.replace(options.egomotion.icp, levels=levels)
+    return dataclasses.replace(options, egomotion=dataclasses.replace(options.egomotion, icp=icp))
+
+
+def clip_entries(corpus: Path, limit: int | None) -> list:
+    return list(itertools.islice(iter_corpus(corpus), limit))
+
+
+def ours(corpus: Path, repeats: int, options: MotionOptions, limit: int | None = None) -> dict:
     runs = []
     compile_s = None
     records = []
     for _ in range(repeats + 1):
         timings = StageTimings()
         start = time.perf_counter()
-        records = list(run_motion(iter_corpus(corpus), MotionOptions(), timings=timings))
+        records = list(run_motion(clip_entries(corpus, limit), options, timings=timings))
         wall = time.perf_counter() - start
         if compile_s is None:
             compile_s = timings.compile_s
@@ -121,6 +153,8 @@ def baseline_clip(reader, icp) -> ClipMotion:
 
 
 def theirs(corpus: Path, clips: int) -> dict:
+    if clips <= 0:
+        return {"wall_s": float("nan"), "clips": 0, "records": [], "frames": 0}
     from _open3d_ref import LegacyIcp
 
     records = []
@@ -156,26 +190,31 @@ def main() -> None:
     parser.add_argument(
         "--repeats", type=int, default=2, help="timed repeats of ours after the compiling one"
     )
+    parser.add_argument("--limit", type=int, default=None, help="use the corpus's first N clips")
+    parser.add_argument("--icp-levels", default=None, help="registration levels, coarse to fine")
     parser.add_argument("--json", type=Path, default=None, help="write the figures here")
     args = parser.parse_args()
+    options = motion_options(parse_levels(args.icp_levels) if args.icp_levels else None)
     with tempfile.TemporaryDirectory() as tmp:
         corpus = args.corpus or make_corpus(Path(tmp) / "corpus", args.clips, args.preset)
         for entry in iter_corpus(corpus):
             pack_clip(entry.reader)
         floor_s, floor_frames = read_floor(corpus)
-        a = ours(corpus, args.repeats)
+        a = ours(corpus, args.repeats, options, args.limit)
         b = theirs(corpus, args.baseline_clips)
-        acc_a = accuracy(corpus, a["records"][: args.baseline_clips])
+        # Side by side on the clips both ran; on all of ours when the loop is skipped.
+        acc_a = accuracy(corpus, a["records"][: args.baseline_clips or None])
         acc_b = accuracy(corpus, b["records"])
         acc_all = accuracy(corpus, a["records"])
     ours_cps = a["clips"] / a["wall_s"]
-    theirs_cps = b["clips"] / b["wall_s"]
+    theirs_cps = b["clips"] / b["wall_s"] if b["clips"] else float("nan")
     result = {
         "clips": a["clips"],
         "frames": a["frames"],
         "ours": {"clips_per_s": ours_cps, "frames_per_s": a["frames"] / a["wall_s"], "compile_s": a["compile_s"],
                  "accuracy_same_clips": acc_a, "accuracy_all_clips": acc_all},
-        "open3d_scipy_loop": {"clips_per_s": theirs_cps, "frames_per_s": b["frames"] / b["wall_s"],
+        "icp_levels": [list(level) for level in options.egomotion.icp.levels],
+        "open3d_scipy_loop": {"clips_per_s": theirs_cps, "frames_per_s": b["frames"] / b["wall_s"] if b["clips"] else float("nan"),
                               "clips": b["clips"], "accuracy": acc_b},
         "speedup": ours_cps / theirs_cps,
         "read_floor_frames_per_s": floor_frames / floor_s,
@@ -185,8 +224,10 @@ def main() -> None:
     print(f"{'':28}{'clips/s':>10}{'frames/s':>10}{'drift mm (median)':>20}{'recall@5':>10}")
     for name, cps, fps, acc in (
         ("EgoLoc-JAX motion stage", ours_cps, a["frames"] / a["wall_s"], acc_a),
-        ("Open3D ICP + scipy loop", theirs_cps, b["frames"] / b["wall_s"], acc_b),
+        ("Open3D ICP + scipy loop", theirs_cps, result["open3d_scipy_loop"]["frames_per_s"], acc_b),
     ):
+        if name.startswith("Open3D") and not b["clips"]:
+            continue
         drift = (acc.get("drift_mm") or {}).get("median", float("nan"))
         print(
             f"{name:28}{cps:10.2f}{fps:10.1f}{drift:20.1f}{acc.get('recall@5') or float('nan'):10.3f}"
