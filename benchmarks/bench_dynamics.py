@@ -232,9 +232,12 @@ def main() -> None:
         print(
             f"{name:28}{cps:10.2f}{fps:10.1f}{drift:20.1f}{acc.get('recall@5') or float('nan'):10.3f}"
         )
-    print(
-        f"speed-up: {result['speedup']:.1f}x (compile {a['compile_s']:.1f} s apart, once per shape)"
-    )
+    if b["clips"]:
+        print(
+            f"speed-up: {result['speedup']:.1f}x (compile {a['compile_s']:.1f} s apart, once per shape)"
+        )
+    else:
+        print(f"Open3D loop skipped (compile {a['compile_s']:.1f} s apart, once per shape)")
     print(f"reading the packed depth once: {result['read_floor_frames_per_s']:.0f} frames/s; "
           f"ours is {result['ours_vs_floor']:.0f}x below that floor")  # fmt: skip
     if args.json:
