@@ -32,7 +32,7 @@ from pathlib import Path
 from egoloc_jax.evaluation.perfect_judge import in_contact_flags
 from egoloc_jax.io.corpus import iter_corpus
 from egoloc_jax.simvlm.images import split_pair
-from egoloc_jax.simvlm.judge import state_change
+from egoloc_jax.simvlm.judge import flag_change, state_change
 from egoloc_jax.simvlm.perception import ContactState, PerceptionParams, judge_contact
 from egoloc_jax.visual.encode import decode_jpeg
 from egoloc_jax.visual.prompt_images import checker_images, discriminator_images
@@ -46,18 +46,12 @@ def _bgr(prompt) -> object:
     return decode_jpeg(prompt.images[0].data)[..., ::-1].copy()
 
 
-def _truth_change(before: bool, after: bool) -> str:
-    if before == after:
-        return "neither"
-    return "contact" if after else "separation"
-
-
 def _plain_change(before: ContactState, after: ContactState) -> str:
-    return _truth_change(before.in_contact, after.in_contact)
+    return flag_change(before.in_contact, after.in_contact)
 
 
 def _parse_params(items: list[str]) -> PerceptionParams:
-    fields = {f.name: f.type for f in dataclasses.fields(PerceptionParams)}
+    fields = {f.name for f in dataclasses.fields(PerceptionParams)}
     overrides = {}
     for item in items:
         name, _, value = item.partition("=")
@@ -121,7 +115,7 @@ def measure(
                 else:
                     row["apart"] += 1
                     row["apart_read_contact"] += state.in_contact
-            truth_kind = _truth_change(bool(flags[window.first]), bool(flags[window.last]))
+            truth_kind = flag_change(bool(flags[window.first]), bool(flags[window.last]))
             confusion[(truth_kind, verdict(*states))] += 1
         reader.close()
         used += 1

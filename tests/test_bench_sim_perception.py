@@ -24,15 +24,19 @@ def corpus(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-def test_counts_cover_every_window_and_picture(corpus: Path) -> None:
-    figures = sim_perception.measure(
+def measure(corpus: Path, *, stride: int, plain_change: bool = False) -> dict:
+    return sim_perception.measure(
         corpus,
         clips=2,
-        stride=3,
+        stride=stride,
         n_adj=2,
         params=sim_perception.PerceptionParams(),
-        plain_change=False,
+        plain_change=plain_change,
     )
+
+
+def test_counts_cover_every_window_and_picture(corpus: Path) -> None:
+    figures = measure(corpus, stride=3)
     assert figures["clips"] == 2
     windows = sum(figures["confusion"].values())
     crops = figures["pictures"]["discriminator_crop"]
@@ -50,17 +54,8 @@ def test_counts_cover_every_window_and_picture(corpus: Path) -> None:
 
 
 def test_telling_objects_apart_only_turns_neither_into_a_transition(corpus: Path) -> None:
-    def confusion(plain: bool):
-        return sim_perception.measure(
-            corpus,
-            clips=2,
-            stride=1,
-            n_adj=2,
-            params=sim_perception.PerceptionParams(),
-            plain_change=plain,
-        )["confusion"]
-
-    plain, told = confusion(True), confusion(False)
+    plain = measure(corpus, stride=1, plain_change=True)["confusion"]
+    told = measure(corpus, stride=1)["confusion"]
     assert sum(plain.values()) == sum(told.values())
     for truth in sim_perception.KINDS:
         # The object rule only reads pairs that are in contact in both crops, which the plain

@@ -42,7 +42,14 @@ from egoloc_jax.simvlm.images import decode_data_url, split_grid, split_pair
 from egoloc_jax.simvlm.perception import ContactState, PerceptionParams, judge_contact
 from egoloc_jax.simvlm.request import ParsedRequest, RequestError
 
-__all__ = ["Judgement", "greedy_events", "judge_request", "localize", "state_change"]
+__all__ = [
+    "Judgement",
+    "flag_change",
+    "greedy_events",
+    "judge_request",
+    "localize",
+    "state_change",
+]
 
 # How near a free hand must be to an object, as a fraction of the frame diagonal, for the checker to
 # call it "just released".
@@ -185,7 +192,7 @@ _ONE_FRAME_MEANING = {
 }
 
 
-def _change(before: bool, after: bool) -> str:
+def flag_change(before: bool, after: bool) -> str:
     """The transition between two in-contact states, as the discriminator names it."""
     if before == after:
         return "neither"
@@ -195,7 +202,7 @@ def _change(before: bool, after: bool) -> str:
 def state_change(before: ContactState, after: ContactState) -> str:
     """The transition between two perceived states, telling objects apart when the hand touches
     one in both (the module docstring)."""
-    seen = _change(before.in_contact, after.in_contact)
+    seen = flag_change(before.in_contact, after.in_contact)
     if seen != "neither" or not before.in_contact:
         return seen
     held, holds = set(before.objects_touched), set(after.objects_touched)
