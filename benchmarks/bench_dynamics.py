@@ -51,11 +51,11 @@ def make_corpus(out: Path, clips: int, preset: str) -> Path:
     return out
 
 
-def read_floor(corpus: Path) -> tuple[float, int]:
+def read_floor(corpus: Path, limit: int | None = None) -> tuple[float, int]:
     """Seconds to read every clip's packed depth once into float32 metres, and the frame count."""
     frames = 0
     start = time.perf_counter()
-    for entry in iter_corpus(corpus):
+    for entry in clip_entries(corpus, limit):
         depth = entry.reader.depth_stack()
         frames += depth.shape[0]
     return time.perf_counter() - start, frames
@@ -159,7 +159,7 @@ def theirs(corpus: Path, clips: int) -> dict:
 
     records = []
     start = time.perf_counter()
-    for entry in list(iter_corpus(corpus))[:clips]:
+    for entry in clip_entries(corpus, clips):
         k = entry.reader.meta.intrinsics
         icp = LegacyIcp(np.array([k.fx, k.fy, k.cx, k.cy]))
         records.append(baseline_clip(entry.reader, icp))
@@ -197,9 +197,10 @@ def main() -> None:
     options = motion_options(parse_levels(args.icp_levels) if args.icp_levels else None)
     with tempfile.TemporaryDirectory() as tmp:
         corpus = args.corpus or make_corpus(Path(tmp) / "corpus", args.clips, args.preset)
-        for entry in iter_corpus(corpus):
+        # Only the clips it times: packing and the floor cover the same --limit.
+        for entry in clip_entries(corpus, args.limit):
             pack_clip(entry.reader)
-        floor_s, floor_frames = read_floor(corpus)
+        floor_s, floor_frames = read_floor(corpus, args.limit)
         a = ours(corpus, args.repeats, options, args.limit)
         b = theirs(corpus, args.baseline_clips)
         # Side by side on the clips both ran; on all of ours when the loop is skipped.
