@@ -180,3 +180,30 @@ def test_confirmed_pairing_keeps_segments_ordered_and_events_consistent(
             merge_within=merge_within,
         )
         assert plain.segments == tl.segments
+
+
+def test_prefer_later_decides_each_doubled_event_and_sees_its_frames() -> None:
+    asked = []
+
+    def later(kind, earlier, later_frame, earlier_sure, later_sure):
+        asked.append((kind, earlier, later_frame, earlier_sure, later_sure))
+        return True
+
+    tl = pair_segments(
+        [5, 9],
+        [20, 26],
+        num_frames=40,
+        contact_confirmed=[True, False],
+        prefer_later=later,
+    )
+    assert asked == [("contact", 5, 9, True, False), ("separation", 20, 26, True, True)]
+    assert tl.segments == ((9, 26),)
+    assert tl.dropped == (("contact", 5), ("separation", 20))
+
+
+def test_prefer_later_is_not_asked_without_a_doubled_event() -> None:
+    def never(*args):
+        raise AssertionError(f"asked about {args}")
+
+    tl = pair_segments([3, 30], [12, 40], num_frames=50, prefer_later=never)
+    assert tl.segments == ((3, 12), (30, 40))

@@ -193,9 +193,11 @@ async def test_unpaired_keep_reports_a_contact_whose_separation_was_missed() -> 
             config=MethodConfig(unpaired=unpaired),
         )
     assert found["drop"].raw_contact == found["keep"].raw_contact == (10, 35)
-    assert found["drop"].timeline.contact == (10,)
+    # The doubled contact is decided midway (frame 22, the hand apart): the later one stands.
+    assert found["drop"].doubled_checks == (("contact", 10, 35, 22, True),)
+    assert found["drop"].timeline.contact == (35,)
     assert found["keep"].timeline.contact == (10, 35)
-    assert found["keep"].timeline.segments == found["drop"].timeline.segments == ((10, 50),)
+    assert found["keep"].timeline.segments == found["drop"].timeline.segments == ((35, 50),)
 
 
 class SpuriousFirstContactRoles(ScriptedRoles):
@@ -243,3 +245,103 @@ async def test_checked_contact_outranks_an_unchecked_second_round_one() -> None:
     # The earlier, unchecked contact used to stand; the checked one does now.
     assert result.timeline.segments == ((10, 20),)
     assert result.timeline.dropped == (("contact", 3),)
+
+
+class FooledCheckerRoles(ScriptedRoles):
+    """The checker reads the state of the frame alone, as the real one does, except on `fooled`
+    frames, where it says yes; `forced` scripts (transition, tile) per minimum."""
+
+    def __init__(self, in_contact, *, forced, fooled) -> None:
+        super().__init__(in_contact)
+        self.forced = forced
+        self.fooled = set(fooled)
+
+    async def discriminate(self, *, minimum: int, anchor: int, window):
+        if minimum in self.forced:
+            answer = self.forced[minimum][0]
+            return answer, Exchange("discriminator", minimum, anchor, window.frames, answer)
+        return await super().discriminate(minimum=minimum, anchor=anchor, window=window)
+
+    async def localize(self, *, minimum, anchor, window, transition, round_index, rejected_tile):
+        if minimum in self.forced:
+            tile = self.forced[minimum][1]
+            return tile, Exchange("localizer", minimum, anchor, window.frames, tile)
+        return await super().localize(
+            minimum=minimum,
+            anchor=anchor,
+            window=window,
+            transition=transition,
+            round_index=round_index,
+            rejected_tile=rejected_tile,
+        )
+
+    async def check(self, *, minimum, anchor, frame, transition):
+        ok = frame in self.fooled or self._state(frame) == (transition == "contact")
+        self.log.append(("checker", {"frame": frame, "transition": transition}))
+        return ok, Exchange("checker", minimum, anchor, (frame,), "yes" if ok else "no")
+
+
+async def test_doubled_separation_is_decided_by_the_state_midway() -> None:
+    # In contact on frames 8..19. Minimum 1's window (13..16, all in contact) is misread as a
+    # separation at frame 14, and the checker is fooled there: two confirmed separations.
+    flags = contact_timeline(30, 8, 20)
+    pools = [AnchorPool(frames=(a,), weights=(1.0,)) for a in (8, 14, 20)]
+    found = {}
+    for doubled in ("check", "order"):
+        roles = FooledCheckerRoles(flags, forced={1: ("separation", 2)}, fooled={14})
+        found[doubled] = await localize_minima(
+            pools,
+            roles,
+            first_available,
+            num_frames=30,
+            fps=5.0,
+            config=MethodConfig(doubled=doubled),
+        )
+        found[doubled + "_log"] = roles.log
+    check, order = found["check"], found["order"]
+    assert check.raw_separation == order.raw_separation == (14, 20)
+    assert check.raw_separation_confirmed == (True, True)
+    # By order the earlier stands; the checker, shown frame 17 (in contact), says the later.
+    assert order.timeline.segments == ((8, 14),) and order.doubled_checks == ()
+    assert check.timeline.segments == ((8, 20),)
+    assert check.timeline.dropped == (("separation", 14),)
+    assert check.doubled_checks == (("separation", 14, 20, 17, True),)
+    assert found["check_log"][-1] == ("checker", {"frame": 17, "transition": "separation"})
+    assert len(check.calls) == len(order.calls) + 1
+    assert check.calls[-1].frames == (17,) and check.calls[-1].minimum == -1
+
+
+async def test_doubled_contact_keeps_the_earlier_when_the_hand_touches_midway() -> None:
+    # A false contact at frame 14, after the true one at 8: frame 11 shows the hand touching.
+    flags = contact_timeline(30, 8, 20)
+    pools = [AnchorPool(frames=(a,), weights=(1.0,)) for a in (8, 14, 20)]
+    result = await localize_minima(
+        pools,
+        FooledCheckerRoles(flags, forced={1: ("contact", 2)}, fooled={14}),
+        first_available,
+        num_frames=30,
+        fps=5.0,
+        config=MethodConfig(),
+    )
+    assert result.raw_contact == (8, 14)
+    assert result.doubled_checks == (("contact", 8, 14, 11, False),)
+    assert result.timeline.segments == ((8, 20),)
+
+
+async def test_no_doubled_check_without_the_checker() -> None:
+    flags = contact_timeline(30, 8, 20)
+    pools = [AnchorPool(frames=(a,), weights=(1.0,)) for a in (8, 14, 20)]
+    roles = FooledCheckerRoles(flags, forced={1: ("separation", 2)}, fooled={14})
+    result = await localize_minima(
+        pools, roles, first_available, num_frames=30, fps=5.0, config=MethodConfig(feedback="none")
+    )
+    assert result.doubled_checks == ()
+    assert not any(role == "checker" for role, _ in roles.log)
+    assert result.timeline.segments == ((8, 14),)
+
+
+def test_doubled_option_is_checked_and_named() -> None:
+    assert MethodConfig().doubled == "check"
+    assert "doubled=order" in MethodConfig(doubled="order").name
+    with pytest.raises(ValueError, match="doubled"):
+        MethodConfig(doubled="later")

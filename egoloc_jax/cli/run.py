@@ -121,6 +121,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="a doubled event (a second contact while in contact): left out (default) or kept "
         "among the reported transitions, out of the in-contact segments only",
     )
+    parser.add_argument(
+        "--doubled",
+        choices=["check", "order"],
+        default="check",
+        help="which transition of a doubled event stands: ask the checker about the frame midway "
+        "(default) or by order (the checker-confirmed one, else the earlier)",
+    )
     parser.add_argument("--rpm", type=float, default=None, help="requests per minute limit")
     parser.add_argument("--tpm", type=float, default=None, help="tokens per minute limit")
     parser.add_argument(
@@ -208,6 +215,7 @@ def run(args: argparse.Namespace) -> int:
             n_ac=args.n_ac,
             window_stride_s=args.window_stride_s,
             unpaired=args.unpaired,
+            doubled=args.doubled,
         )
         motion = MotionOptions(
             n_adj=method.n_adj,

@@ -8,7 +8,16 @@ from typing import Literal
 
 from egoloc_jax.pipeline.events import UNPAIRED
 
-__all__ = ["Anchors", "DiscView", "Feedback", "MethodConfig", "Sampling", "Strategy", "Unpaired"]
+__all__ = [
+    "Anchors",
+    "DiscView",
+    "Doubled",
+    "Feedback",
+    "MethodConfig",
+    "Sampling",
+    "Strategy",
+    "Unpaired",
+]
 
 Feedback = Literal["none", "check", "check+icl"]
 Sampling = Literal["3d", "2d"]
@@ -16,10 +25,12 @@ Strategy = Literal["egoloc", "tpivot", "greedy", "threshold"]
 Anchors = Literal["sass", "random"]
 DiscView = Literal["boundary", "anchor", "grid"]
 Unpaired = Literal["drop", "keep"]
+Doubled = Literal["check", "order"]
 
 STRATEGIES = ("egoloc", "tpivot", "greedy", "threshold")
 ANCHORS = ("sass", "random")
 DISC_VIEWS = ("boundary", "anchor", "grid")
+DOUBLED = ("check", "order")
 
 
 @dataclass(frozen=True)
@@ -51,6 +62,13 @@ class MethodConfig:
     unpaired: what pairing does with a doubled event (CLI: --unpaired): "drop" (the default)
         leaves it out of the reported transitions; "keep" reports every merged transition and
         leaves it out of the in-contact segments only (pipeline.events).
+    doubled: which transition of a doubled event stands (CLI: --doubled). "check" (the default):
+        the checker is shown the frame midway between the two and asked the contact state there
+        (for two contacts: touching means the earlier one stands; for two separations: apart means
+        the earlier one stands), one call per doubled event; two transitions with no frame
+        between them, or a checker that fails, fall back to "order": the checker-confirmed one
+        outranks the feedback round's unchecked answer, and between equals the earlier stands.
+        Not in the paper, which does not say how a doubled event is resolved.
     """
 
     n_adj: int = 2
@@ -64,6 +82,7 @@ class MethodConfig:
     disc_view: DiscView = "boundary"
     window_stride_s: float = 0.0
     unpaired: Unpaired = "drop"
+    doubled: Doubled = "check"
 
     def __post_init__(self) -> None:
         if not 1 <= self.n_adj <= 6:
@@ -86,6 +105,8 @@ class MethodConfig:
             )
         if self.unpaired not in UNPAIRED:
             raise ValueError(f"unpaired: expected one of {list(UNPAIRED)}, got {self.unpaired!r}")
+        if self.doubled not in DOUBLED:
+            raise ValueError(f"doubled: expected one of {list(DOUBLED)}, got {self.doubled!r}")
         if not self.window_stride_s >= 0:
             raise ValueError(f"window_stride_s must be >= 0, got {self.window_stride_s}")
         if self.strategy == "tpivot" and not 2 <= self.n_adj <= 4:
@@ -132,4 +153,6 @@ class MethodConfig:
             parts.append(f"stride={self.window_stride_s:g}s")
         if self.unpaired != "drop":
             parts.append(f"unpaired={self.unpaired}")
+        if self.doubled != "check":
+            parts.append(f"doubled={self.doubled}")
         return " ".join(["EgoLoc", *parts]) if parts else "EgoLoc (N_adj=2)"

@@ -19,6 +19,8 @@ timeline, by rules that are documented here and in the README:
     separation: the unconfirmed one of the two is dropped, else the later one (a confirmed later
     separation moves the segment's end to it);
   - a segment still open at the end of the clip closes at `num_frames`.
+  Which of a doubled event's two transitions stands can be decided by the caller instead
+  (`prefer_later`): egoloc_jax.pipeline.localize asks the checker about a frame between them.
   A segment is `[contact, separation]` with the separation exclusive: the hand is in contact on
   frames contact .. separation - 1, the convention of the ground truth (docs/vlm_contract.md).
 - Unpaired events (`unpaired`): "drop" (the default) leaves a doubled event out of the event lists
@@ -30,12 +32,29 @@ timeline, by rules that are documented here and in the README:
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
-__all__ = ["UNPAIRED", "Timeline", "merge_confirmed", "merge_transitions", "pair_segments"]
+__all__ = [
+    "UNPAIRED",
+    "PreferLater",
+    "Timeline",
+    "merge_confirmed",
+    "merge_transitions",
+    "order_rule",
+    "pair_segments",
+]
 
 UNPAIRED = ("drop", "keep")
+
+# (kind, earlier frame, later frame, earlier confirmed, later confirmed) -> the later one stands.
+PreferLater = Callable[[str, int, int, bool, bool], bool]
+
+
+def order_rule(kind: str, earlier: int, later: int, earlier_sure: bool, later_sure: bool) -> bool:
+    """The default of a doubled event: a confirmed transition outranks an unconfirmed one, and
+    between equals the earlier one stands."""
+    return later_sure and not earlier_sure
 
 
 @dataclass(frozen=True)
@@ -93,11 +112,12 @@ def pair_segments(
     unpaired: str = "drop",
     contact_confirmed: Iterable[bool] | None = None,
     separation_confirmed: Iterable[bool] | None = None,
+    prefer_later: PreferLater = order_rule,
 ) -> Timeline:
     """Merge and pair the transitions of one clip (see the module docstring for the rules).
 
     contact_confirmed, separation_confirmed: one mark per transition, in the order given; None
-    marks them all confirmed.
+    marks them all confirmed. prefer_later decides each doubled event (default `order_rule`).
     """
     if unpaired not in UNPAIRED:
         raise ValueError(f"unpaired: expected one of {list(UNPAIRED)}, got {unpaired!r}")
@@ -128,7 +148,7 @@ def pair_segments(
             if open_at is None:
                 open_at, open_sure = frame, sure
                 kept_c.append(frame)
-            elif sure and not open_sure:
+            elif prefer_later(kind, open_at, frame, open_sure, sure):
                 dropped.append((kind, open_at))
                 open_at, open_sure = frame, sure
                 kept_c[-1] = frame
@@ -145,11 +165,11 @@ def pair_segments(
             segments.append((0, frame))
             kept_s.append(frame)
             end_sure = sure
-        elif segments and sure and not end_sure:
+        elif segments and prefer_later(kind, kept_s[-1], frame, end_sure, sure):
             dropped.append((kind, kept_s[-1]))
             segments[-1] = (segments[-1][0], frame)
             kept_s[-1] = frame
-            end_sure = True
+            end_sure = sure
         else:
             dropped.append((kind, frame))
     if open_at is not None:

@@ -3,9 +3,12 @@
 For each velocity minimum: sample an anchor among its candidates (a sampled one leaves the pool),
 ask the discriminator; on "neither" resample, at most n_ac times; otherwise ask the localizer, then
 the checker; on a "no", run the second localizer round with the rejected frame as a negative
-example, whose answer is final. Then merge and pair the events of all minima; where two of them
-are one doubled event, a transition the checker accepted outranks a second-round answer, which
-nobody checked (egoloc_jax.pipeline.events).
+example, whose answer is final. Then merge and pair the events of all minima (egoloc_jax.pipeline.
+events). Where two of them are one doubled event (two contacts with no separation between, or two
+separations with no contact between), the checker is asked about the frame midway: the contact
+state there says which of the two is the transition (MethodConfig.doubled); without a frame
+between them, a transition the checker accepted outranks a second-round answer, which nobody
+checked, and between equals the earlier one stands.
 
 The VLM is reached through a `RoleCaller`, so this module knows nothing of HTTP, images or caches;
 `egoloc_jax.pipeline.vlm_roles` is the implementation over the orchestrator.
@@ -20,7 +23,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from egoloc_jax.pipeline.config import MethodConfig
-from egoloc_jax.pipeline.events import Timeline, pair_segments
+from egoloc_jax.pipeline.events import Timeline, order_rule, pair_segments
 from egoloc_jax.visual.window import Window, window_frames
 
 __all__ = [
@@ -108,6 +111,8 @@ class Localization:
     # Per raw transition: the checker accepted it (False: the feedback round's answer, or no check).
     raw_contact_confirmed: tuple[bool, ...] = ()
     raw_separation_confirmed: tuple[bool, ...] = ()
+    # Per doubled event decided by the checker: (kind, earlier, later, frame shown, later stands).
+    doubled_checks: tuple[tuple[str, int, int, int, bool], ...] = ()
 
 
 async def localize_minima(
@@ -146,14 +151,8 @@ async def localize_minima(
             found[transition].append(frame)
             confirmed[transition].append(accepted)
             break
-    timeline = pair_segments(
-        found["contact"],
-        found["separation"],
-        num_frames=num_frames,
-        merge_within=config.merge_within_frames(fps),
-        unpaired=config.unpaired,
-        contact_confirmed=confirmed["contact"],
-        separation_confirmed=confirmed["separation"],
+    timeline, doubled_checks = await _pair_checking_doubles(
+        found, confirmed, roles, calls, num_frames=num_frames, fps=fps, config=config
     )
     return Localization(
         timeline=timeline,
@@ -162,7 +161,63 @@ async def localize_minima(
         raw_separation=tuple(found["separation"]),
         raw_contact_confirmed=tuple(confirmed["contact"]),
         raw_separation_confirmed=tuple(confirmed["separation"]),
+        doubled_checks=doubled_checks,
     )
+
+
+async def _pair_checking_doubles(
+    found: dict[str, list[int]],
+    confirmed: dict[str, list[bool]],
+    roles: RoleCaller,
+    calls: list[Exchange],
+    *,
+    num_frames: int,
+    fps: float,
+    config: MethodConfig,
+) -> tuple[Timeline, tuple[tuple[str, int, int, int, bool], ...]]:
+    """Pair the transitions, asking the checker about each doubled event it can decide.
+
+    Pairing is replayed after every answer, because deciding one doubled event changes the state
+    the later transitions meet; each question is asked once. A variant without the checker
+    (feedback "none") keeps the order rule, so that its ablation adds no checker.
+    """
+    answers: dict[tuple[str, int, int], bool] = {}
+    checks: list[tuple[str, int, int, int, bool]] = []
+    ask = config.doubled == "check" and config.feedback != "none"
+    pending: list[tuple[str, int, int]] = []
+
+    def prefer_later(kind: str, earlier: int, later: int, e_sure: bool, l_sure: bool) -> bool:
+        key = (kind, earlier, later)
+        if key in answers:
+            return answers[key]
+        if ask and later - earlier >= 2:
+            pending.append(key)
+        return order_rule(kind, earlier, later, e_sure, l_sure)
+
+    while True:
+        pending.clear()
+        timeline = pair_segments(
+            found["contact"],
+            found["separation"],
+            num_frames=num_frames,
+            merge_within=config.merge_within_frames(fps),
+            unpaired=config.unpaired,
+            contact_confirmed=confirmed["contact"],
+            separation_confirmed=confirmed["separation"],
+            prefer_later=prefer_later,
+        )
+        if not pending:
+            return timeline, tuple(checks)
+        kind, earlier, later = pending[0]
+        # Midway, the state tells them apart: after a true contact the hand touches, after a
+        # true separation it is apart; the checker's yes is that state for this transition.
+        frame = (earlier + later) // 2
+        accepted, exchange = await roles.check(
+            minimum=-1, anchor=frame, frame=frame, transition=kind
+        )
+        calls.append(exchange)
+        answers[(kind, earlier, later)] = not accepted
+        checks.append((kind, earlier, later, frame, not accepted))
 
 
 async def _localize_with_feedback(

@@ -295,6 +295,7 @@ class _Run:
                 raw_separation=list(found.raw_separation),
                 raw_contact_confirmed=list(found.raw_contact_confirmed),
                 raw_separation_confirmed=list(found.raw_separation_confirmed),
+                doubled_checks=[list(c) for c in found.doubled_checks],
             )
         except Draining:
             return  # stopped mid-clip: no line, so a resumed run redoes it (its answers are cached)
