@@ -18,10 +18,14 @@ Defaults and why:
   (at least one frame): see `minima` for the rules.
 - ``n_ac = 5``, ``n_adj = 2`` (uniform spacing 4 frames), ``lam = 5``: the paper's N_ac and best
   N_adj; lambda as documented in `sampling`.
+- ``gap_min_s = 1``: a stretch of at least a second (and two grids' frames) whose wrist was
+  interpolated gets uniform anchor rows after the minima's (`sampling.gap_rows`; not in the
+  paper): a hand out of view has no speed minimum there. None leaves them out.
 
 ``status`` is a bitmask (0 = ok): `STATUS_NO_DATA` no valid frame, `STATUS_SHORT` fewer than 4
 frames (no minimum can be interior), `STATUS_UNIFORM` no minimum so uniform candidates,
-`STATUS_OVERFLOW` more minima than ``max_minima`` (the earliest kept).
+`STATUS_OVERFLOW` more minima than ``max_minima`` (the earliest kept), `STATUS_GAP_ROWS` uniform
+rows were added over a stretch without wrist observations.
 """
 
 from __future__ import annotations
@@ -40,6 +44,7 @@ from egoloc_jax.kernels.spline import cubic_spline
 from egoloc_jax.kernels.trajectory import fill_gaps
 
 __all__ = [
+    "STATUS_GAP_ROWS",
     "STATUS_NO_DATA",
     "STATUS_OK",
     "STATUS_OVERFLOW",
@@ -57,10 +62,12 @@ STATUS_NO_DATA = 1
 STATUS_SHORT = 2
 STATUS_UNIFORM = 4
 STATUS_OVERFLOW = 8
+STATUS_GAP_ROWS = 16
 
 
 class ClipDynamics(NamedTuple):
-    """Per-clip dynamics; M = ``max_minima`` rows, K = ``n_ac`` candidates a row."""
+    """Per-clip dynamics; M = ``max_minima`` rows (then `sampling.gap_row_count` rows when
+    ``gap_min_s`` is set), K = ``n_ac`` candidates a row."""
 
     speed: Float[Array, " T"]
     speed_smooth: Float[Array, " T"]
@@ -78,6 +85,11 @@ def default_window(fps: float, polyorder: int = 2) -> int:
     """About half a second of frames, odd, and at least ``polyorder + 3``."""
     w = max(round(0.5 * fps), polyorder + 3)
     return w if w % 2 == 1 else w + 1
+
+
+def default_min_gap(fps: float, gap_min_s: float, n_adj: int) -> int:
+    """Frames of the shortest stretch that gets uniform rows: gap_min_s, and two grids at least."""
+    return max(2 * n_adj * n_adj, round(gap_min_s * fps))
 
 
 def default_separation(fps: float) -> float:
@@ -101,6 +113,7 @@ def clip_dynamics(
     min_separation: float | None = None,
     n_adj: int = 2,
     lam: float = DEFAULT_LAMBDA,
+    gap_min_s: float | None = 1.0,
 ) -> ClipDynamics:
     """Speed, smoothed speed, minima and weighted anchor candidates of one clip (see module doc)."""
     if not (isinstance(fps, int | float) and math.isfinite(fps) and fps > 0):
@@ -127,14 +140,25 @@ def clip_dynamics(
         min_prominence=min_prominence,
         min_separation=min_separation,
     )
+    min_gap = None if gap_min_s is None else default_min_gap(fps, gap_min_s, n_adj)
     cand = anchor_candidates(
-        minima.t, minima.mask, vs, length, n_ac=n_ac, spacing=n_adj * n_adj, lam=lam
+        minima.t,
+        minima.mask,
+        vs,
+        length,
+        n_ac=n_ac,
+        spacing=n_adj * n_adj,
+        lam=lam,
+        unobserved=traj.interpolated,
+        min_gap=min_gap,
     )
+    gap_used = jnp.any(cand.row_mask[max_minima:])
     status = (
         jnp.where(traj.has_data, 0, STATUS_NO_DATA)
         | jnp.where(length < 4, STATUS_SHORT, 0)
         | jnp.where(cand.used_uniform, STATUS_UNIFORM, 0)
         | jnp.where(minima.overflow, STATUS_OVERFLOW, 0)
+        | jnp.where(gap_used, STATUS_GAP_ROWS, 0)
     ).astype(jnp.int32)
     return ClipDynamics(
         speed=v,
@@ -166,6 +190,7 @@ def batched_dynamics(
     min_separation: float | None = None,
     n_adj: int = 2,
     lam: float = DEFAULT_LAMBDA,
+    gap_min_s: float | None = 1.0,
 ) -> ClipDynamics:
     """`clip_dynamics` over a batch of clips in one length bucket (one fps a batch).
 
@@ -184,5 +209,6 @@ def batched_dynamics(
         min_separation=min_separation,
         n_adj=n_adj,
         lam=lam,
+        gap_min_s=gap_min_s,
     )
     return jax.vmap(lambda w, m, n: clip_dynamics(w, m, n, **kw))(wrist, valid, length)

@@ -11,6 +11,13 @@ below the median, so their weights stay graded rather than one-hot.
 
 No minimum (monotonic speed): rows of uniform anchors ``spacing // 2 + k * spacing`` (spacing is
 the grid's frame count ``N_adj**2``), ``N_ac`` anchors a row, weighted by the same rule.
+
+Blind stretches (not in the paper): where the wrist was not observed for at least ``min_gap``
+frames (the hand out of view, no depth), the trajectory there is an interpolation, its speed says
+nothing and it has no minimum, so a contact made there would never be looked at. Such a stretch
+gets rows of uniform anchors of its own (`gap_rows`), as a clip without minima does: their
+windows step by ``N_adj**2 - 1`` frames, so that consecutive windows share a frame and every
+transition from the frame before the stretch to the frame after it lies inside one of them.
 """
 
 from __future__ import annotations
@@ -27,6 +34,8 @@ __all__ = [
     "Candidates",
     "anchor_candidates",
     "batched_anchor_candidates",
+    "gap_row_count",
+    "gap_rows",
     "nearest_frames",
     "sample_anchor",
     "softmax_weights",
@@ -101,6 +110,67 @@ def uniform_rows(
     return frames.reshape(max_rows, n_ac), mask.reshape(max_rows, n_ac)
 
 
+def gap_row_count(num_frames: int, *, min_gap: int, n_ac: int, spacing: int) -> int:
+    """Rows that `gap_rows` needs for any clip of ``num_frames`` frames (static).
+
+    Stretches of at least ``min_gap`` frames are apart by an observed frame, so there are at most
+    ``g = T // (min_gap + 1) + 1``; a stretch of L frames holds at most ``(L + 1) / step + 1``
+    anchors, in at most ``anchors / n_ac + 1`` rows.
+    """
+    if min_gap < 1 or n_ac < 1 or spacing < 1:
+        raise ValueError("gap_row_count: min_gap, n_ac and spacing must be >= 1")
+    step = max(1, spacing - 1)
+    g = num_frames // (min_gap + 1) + 1
+    return -(-(num_frames + g) // (step * n_ac)) + 2 * g
+
+
+def gap_rows(
+    unobserved: Bool[Array, " T"],
+    length: Int[Array, ""] | int,
+    *,
+    min_gap: int,
+    max_rows: int,
+    n_ac: int,
+    spacing: int,
+) -> tuple[Int[Array, "G K"], Bool[Array, "G K"]]:
+    """Uniform anchor rows over each stretch of at least ``min_gap`` unobserved frames (module doc).
+
+    A stretch ``[a, b]`` gets windows starting at ``a - 1 + k * step`` (``step = spacing - 1``)
+    while the start is at most ``b``, anchored where `window_frames` puts a window's anchor
+    (``(spacing - 1) // 2`` frames after its start, kept inside the clip); ``n_ac`` anchors a
+    row, rows in time order, never two stretches in one row.
+    """
+    if min_gap < 1 or spacing < 1:
+        raise ValueError("gap_rows: min_gap and spacing must be >= 1")
+    unobserved = jnp.asarray(unobserved, bool)
+    t_len = unobserved.shape[0]
+    length = jnp.asarray(length, jnp.int32)
+    t = jnp.arange(t_len, dtype=jnp.int32)
+    u = unobserved & (t < length)
+    prev = jnp.concatenate([jnp.zeros((1,), bool), u[:-1]])
+    nxt = jnp.concatenate([u[1:], jnp.zeros((1,), bool)])
+    run_end = jax.lax.cummin(jnp.where(u & ~nxt, t, t_len), reverse=True)
+    long_start = u & ~prev & (run_end - t + 1 >= min_gap)
+    # Frame t stands for the window that starts at t - 1; the last such window of a stretch
+    # starts at its end b, so t runs to b + 1 and belongs to the latest long stretch started
+    # at or before it.
+    owner = jax.lax.cummax(jnp.where(long_start, t, -1))
+    owner_end = jnp.where(owner >= 0, run_end[jnp.maximum(owner, 0)], -1)
+    step = max(1, spacing - 1)
+    half = (spacing - 1) // 2
+    pos = t - owner
+    is_anchor = (owner >= 0) & (pos % step == 0) & (t - 1 <= owner_end) & (t < length)
+    anchor = jnp.clip(t - 1 + half, 0, length - 1)
+    k = pos // step
+    col = k % n_ac
+    row = jnp.cumsum(is_anchor & (col == 0)) - 1
+    keep = is_anchor & (row < max_rows)
+    row = jnp.where(keep, row, max_rows)
+    frames = jnp.zeros((max_rows, n_ac), jnp.int32).at[row, col].set(anchor, mode="drop")
+    mask = jnp.zeros((max_rows, n_ac), bool).at[row, col].set(keep, mode="drop")
+    return frames, mask
+
+
 def anchor_candidates(
     minima_t: Float[Array, " M"],
     minima_mask: Bool[Array, " M"],
@@ -111,10 +181,15 @@ def anchor_candidates(
     spacing: int = 4,
     lam: float = DEFAULT_LAMBDA,
     scale: Float[Array, ""] | None = None,
+    unobserved: Bool[Array, " T"] | None = None,
+    min_gap: int | None = None,
 ) -> Candidates:
     """Candidates and weights for one clip; uniform rows when there is no minimum.
 
-    ``speed`` gives the V of each candidate frame (the dynamics pass the smoothed speed).
+    ``speed`` gives the V of each candidate frame (the dynamics pass the smoothed speed). With
+    ``unobserved`` (the frames whose wrist was interpolated) and ``min_gap``, rows of `gap_rows`
+    follow the minima's rows, ``gap_row_count`` of them; a clip without minima, whose uniform
+    rows already span it, leaves them empty.
     """
     speed = jnp.asarray(speed)
     max_rows = minima_t.shape[0]
@@ -125,6 +200,13 @@ def anchor_candidates(
     used_uniform = ~jnp.any(minima_mask)
     frames = jnp.where(used_uniform, uni, near)
     mask = jnp.where(used_uniform, uni_mask, near_mask)
+    if unobserved is not None and min_gap is not None:
+        rows = gap_row_count(speed.shape[0], min_gap=min_gap, n_ac=n_ac, spacing=spacing)
+        g_frames, g_mask = gap_rows(
+            unobserved, length, min_gap=min_gap, max_rows=rows, n_ac=n_ac, spacing=spacing
+        )
+        frames = jnp.concatenate([frames, g_frames])
+        mask = jnp.concatenate([mask, g_mask & ~used_uniform])
     frames = jnp.where(mask, frames, 0)
     if scale is None:
         scale = speed_scale(speed, length)

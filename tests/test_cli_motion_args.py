@@ -30,11 +30,17 @@ def test_flags_set_the_near_hand_radius_max_minima_and_2d_egomotion() -> None:
     assert options.max_minima == 12 and options.egomotion_2d == "none"
 
 
+def test_gap_pools_flag_sets_the_stretch_and_zero_turns_it_off() -> None:
+    assert MotionOptions(**motion_fields(parse("--gap-pools-s", "2.5"))).gap_min_s == 2.5
+    assert MotionOptions(**motion_fields(parse("--gap-pools-s", "0"))).gap_min_s is None
+
+
 @pytest.mark.parametrize(
     ("argv", "field"),
     [
         (("--near-hand-radius", "-0.1"), "--near-hand-radius"),
         (("--max-minima", "0"), "--max-minima"),
+        (("--gap-pools-s", "-1"), "--gap-pools-s"),
     ],
 )
 def test_bad_values_name_the_flag(argv, field) -> None:

@@ -100,7 +100,8 @@ def test_candidates_include_the_true_slow_frames(fps: float) -> None:
         tol = 0 if (fps == 5.0 or i < 2) else 1
         for e in ev:
             assert np.abs(frames - e).min() <= tol, (fps, i, e, frames)
-        w = np.asarray(out.weights[i])[np.asarray(out.minima_mask[i])]
+        minima_rows = np.asarray(out.minima_mask[i])
+        w = np.asarray(out.weights[i])[: len(minima_rows)][minima_rows]
         np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=1e-5)
     assert not np.asarray(out.used_uniform).any()
     assert np.all(np.asarray(out.status) == 0)

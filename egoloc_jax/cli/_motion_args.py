@@ -31,6 +31,14 @@ def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="N",
         help="speed minima kept per clip (default: sized per clip length so that none is lost)",
     )
+    parser.add_argument(
+        "--gap-pools-s",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="a stretch of at least S seconds where the wrist was not seen (the hand out of view) "
+        "gets uniform anchor pools of its own; 0 turns that off (default 1)",
+    )
 
 
 def motion_fields(args: argparse.Namespace) -> dict[str, Any]:
@@ -41,7 +49,13 @@ def motion_fields(args: argparse.Namespace) -> dict[str, Any]:
         raise ValueError(f"--near-hand-radius: must be >= 0, got {args.near_hand_radius}")
     if args.max_minima is not None and args.max_minima < 1:
         raise ValueError(f"--max-minima: must be >= 1, got {args.max_minima}")
-    fields: dict[str, Any] = {"egomotion_2d": args.egomotion_2d, "max_minima": args.max_minima}
+    if not args.gap_pools_s >= 0:
+        raise ValueError(f"--gap-pools-s: must be >= 0, got {args.gap_pools_s}")
+    fields: dict[str, Any] = {
+        "egomotion_2d": args.egomotion_2d,
+        "max_minima": args.max_minima,
+        "gap_min_s": args.gap_pools_s or None,
+    }
     if args.near_hand_radius is not None:
         default = EgomotionConfig()
         icp = dataclasses.replace(default.icp, near_hand_radius_m=args.near_hand_radius)

@@ -50,7 +50,8 @@ class ClipMotion:
     flags: dict[str, Any] = field(default_factory=dict)
 
     def anchor_pools(self) -> list[AnchorPool]:
-        """The candidate pools in time order, each with its positive-weight candidates."""
+        """The candidate pools in time order, each with its positive-weight candidates (the
+        minima's rows come first in `candidates`, then those of stretches without observations)."""
         pools = []
         for frames, weights in zip(self.candidates, self.weights, strict=True):
             keep = weights > 0
@@ -61,7 +62,7 @@ class ClipMotion:
                         weights=tuple(float(w) for w in weights[keep]),
                     )
                 )
-        return pools
+        return sorted(pools, key=lambda pool: min(pool.frames))
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         target = Path(path)

@@ -57,6 +57,9 @@ class MotionOptions:
     max_minima: speed minima kept per clip; None (default) sizes it per length bucket so that no
     clip can overflow (`minima_slots`). A fixed cap keeps the earliest minima only: 32 cut off
     the second half of many 30 fps clips of half a minute.
+    gap_min_s: a stretch of at least this many seconds whose wrist was not observed (the hand out
+    of view) gets uniform anchor pools of its own (egoloc_jax.kernels.sampling.gap_rows; not in
+    the paper); None turns that off.
     """
 
     n_adj: int = 2
@@ -66,6 +69,7 @@ class MotionOptions:
     force_2d: bool = False
     egomotion_2d: str = "auto"
     prefetch_batches: int = 1
+    gap_min_s: float | None = 1.0
     egomotion: EgomotionConfig = field(default_factory=EgomotionConfig)
 
 
@@ -81,9 +85,24 @@ class StageTimings:
     frames: int = 0
 
 
-@functools.partial(jax.jit, static_argnames=("fps", "n_adj", "n_ac", "max_minima", "ego"))
+@functools.partial(
+    jax.jit, static_argnames=("fps", "n_adj", "n_ac", "max_minima", "gap_min_s", "ego")
+)
 def _motion_3d(
-    depth, boxes, box_valid, uv, uv_valid, length, intrinsics, *, fps, n_adj, n_ac, max_minima, ego
+    depth,
+    boxes,
+    box_valid,
+    uv,
+    uv_valid,
+    length,
+    intrinsics,
+    *,
+    fps,
+    n_adj,
+    n_ac,
+    max_minima,
+    gap_min_s,
+    ego,
 ):
     wrist = backproject_clips(depth, uv, uv_valid, intrinsics)
     exclude = jax.vmap(batched_hand_exclusion)(depth, boxes, box_valid, wrist.depth)
@@ -92,19 +111,33 @@ def _motion_3d(
     )
     traj = batched_global_trajectory(wrist.xyz, wrist.valid, length, ego_out.poses, fps=fps)
     dyn = batched_dynamics(
-        traj.points, traj.valid, length, fps=fps, n_adj=n_adj, n_ac=n_ac, max_minima=max_minima
+        traj.points,
+        traj.valid,
+        length,
+        fps=fps,
+        n_adj=n_adj,
+        n_ac=n_ac,
+        max_minima=max_minima,
+        gap_min_s=gap_min_s,
     )
     return wrist.xyz, wrist.valid, traj, ego_out, dyn
 
 
-@functools.partial(jax.jit, static_argnames=("fps", "n_adj", "n_ac", "max_minima"))
-def _motion_2d(uv, uv_motion, uv_valid, length, *, fps, n_adj, n_ac, max_minima):
+@functools.partial(jax.jit, static_argnames=("fps", "n_adj", "n_ac", "max_minima", "gap_min_s"))
+def _motion_2d(uv, uv_motion, uv_valid, length, *, fps, n_adj, n_ac, max_minima, gap_min_s):
     # uv stays in each frame's image (crops are cut there); the speed is measured on uv_motion,
     # the wrist in frame 0's image plane when the 2D egomotion ran.
     traj = jax.vmap(fill_gaps)(uv, uv_valid, length)
     moved = jax.vmap(fill_gaps)(uv_motion, uv_valid, length)
     dyn = batched_dynamics(
-        moved.points, uv_valid, length, fps=fps, n_adj=n_adj, n_ac=n_ac, max_minima=max_minima
+        moved.points,
+        uv_valid,
+        length,
+        fps=fps,
+        n_adj=n_adj,
+        n_ac=n_ac,
+        max_minima=max_minima,
+        gap_min_s=gap_min_s,
     )
     return traj, dyn
 
@@ -306,7 +339,13 @@ def run_motion(
         shape_key = (key, size)
         start = time.perf_counter()
         max_minima = options.max_minima or minima_slots(batch[0].bucket, fps)
-        static = dict(fps=fps, n_adj=options.n_adj, n_ac=options.n_ac, max_minima=max_minima)
+        static = dict(
+            fps=fps,
+            n_adj=options.n_adj,
+            n_ac=options.n_ac,
+            max_minima=max_minima,
+            gap_min_s=options.gap_min_s,
+        )
         if mode == "3d":
             out = _motion_3d(
                 jnp.asarray(arrays["depth"]),
