@@ -54,6 +54,10 @@ def test_run_is_well_formed_resumable_and_blind_to_ground_truth(
             {"role", "anchor", "frames", "answer", "cache_key"} <= set(c) for c in record["calls"]
         )
         assert record["usage"]["calls"] == len(record["calls"])
+        # Each doubled event the checker decided: its question is among the calls.
+        for kind, earlier, later, frame, _ in record["doubled_checks"]:
+            assert earlier < frame < later and kind in ("contact", "separation")
+            assert any(c["role"] == "checker" and c["frames"] == [frame] for c in record["calls"])
     answered = [e for e in read_log(log) if e.get("status") == 200]
 
     # Resume: every clip-trial is done, so nothing runs and the server hears nothing.
