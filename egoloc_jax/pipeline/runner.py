@@ -167,7 +167,11 @@ class RunSummary:
         return "\n".join(lines)
 
 
-_sample = jax.jit(sample_anchor)
+@jax.jit
+def _draw_index(base, minimum, attempt, weights, available):
+    # One compiled call per draw: eager fold_ins cost several dispatches each, about 8 ms a draw.
+    key = jax.random.fold_in(jax.random.fold_in(base, minimum), attempt)
+    return sample_anchor(key, weights, available)[0]
 
 
 def _clip_key(seed: int, trial: int, clip: str) -> jax.Array:
@@ -185,9 +189,7 @@ def anchor_drawer(seed: int, trial: int, clip: str, n_ac: int):
         a = np.zeros(k, bool)
         w[: len(weights)] = weights
         a[: len(available)] = available
-        key = jax.random.fold_in(jax.random.fold_in(base, minimum), attempt)
-        index, _ = _sample(key, w, a)
-        return int(index)
+        return int(_draw_index(base, np.int32(minimum), np.int32(attempt), w, a))
 
     return draw
 
