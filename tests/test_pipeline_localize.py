@@ -200,19 +200,23 @@ async def test_unpaired_keep_reports_a_contact_whose_separation_was_missed() -> 
     assert found["keep"].timeline.segments == found["drop"].timeline.segments == ((35, 50),)
 
 
-class SpuriousFirstContactRoles(ScriptedRoles):
-    """Like ScriptedRoles, but the first minimum's window (frames 2 to 5, all apart) is seen as a
-    contact and localized at its first tile: the checker rejects it, and the second round's
-    unchecked answer is a false contact at frame 3."""
+class ForcedRoles(ScriptedRoles):
+    """Like ScriptedRoles, but `forced` scripts the discriminator's transition and the localizer's
+    tile for each round, per minimum: {minimum: (transition, (tile_round_1, tile_round_2))}."""
+
+    def __init__(self, in_contact, *, forced) -> None:
+        super().__init__(in_contact)
+        self.forced = forced
 
     async def discriminate(self, *, minimum: int, anchor: int, window):
-        if minimum == 0:
-            return "contact", Exchange("discriminator", minimum, anchor, window.frames, "contact")
+        if minimum in self.forced:
+            answer = self.forced[minimum][0]
+            return answer, Exchange("discriminator", minimum, anchor, window.frames, answer)
         return await super().discriminate(minimum=minimum, anchor=anchor, window=window)
 
     async def localize(self, *, minimum, anchor, window, transition, round_index, rejected_tile):
-        if minimum == 0:
-            tile = 1 if round_index == 1 else 2
+        if minimum in self.forced:
+            tile = self.forced[minimum][1][round_index - 1]
             return tile, Exchange("localizer", minimum, anchor, window.frames, tile)
         return await super().localize(
             minimum=minimum,
@@ -224,6 +228,13 @@ class SpuriousFirstContactRoles(ScriptedRoles):
         )
 
 
+def spurious_first_contact(in_contact) -> ForcedRoles:
+    """The first minimum's window (frames 2 to 5, all apart) is seen as a contact and localized at
+    its first tile: the checker rejects it, and the second round's unchecked answer is a false
+    contact at frame 3."""
+    return ForcedRoles(in_contact, forced={0: ("contact", (1, 2))})
+
+
 async def test_checked_contact_outranks_an_unchecked_second_round_one() -> None:
     flags = contact_timeline(30, 10, 20)
     pools = [
@@ -233,7 +244,7 @@ async def test_checked_contact_outranks_an_unchecked_second_round_one() -> None:
     ]
     result = await localize_minima(
         pools,
-        SpuriousFirstContactRoles(flags),
+        spurious_first_contact(flags),
         first_available,
         num_frames=30,
         fps=5.0,
@@ -247,33 +258,15 @@ async def test_checked_contact_outranks_an_unchecked_second_round_one() -> None:
     assert result.timeline.dropped == (("contact", 3),)
 
 
-class FooledCheckerRoles(ScriptedRoles):
+class FooledCheckerRoles(ForcedRoles):
     """The checker reads the state of the frame alone, as the real one does, except on `fooled`
-    frames, where it says yes; `forced` scripts (transition, tile) per minimum."""
+    frames, where it says yes; `forced` scripts (transition, tile) per minimum, both rounds."""
 
     def __init__(self, in_contact, *, forced, fooled) -> None:
-        super().__init__(in_contact)
-        self.forced = forced
-        self.fooled = set(fooled)
-
-    async def discriminate(self, *, minimum: int, anchor: int, window):
-        if minimum in self.forced:
-            answer = self.forced[minimum][0]
-            return answer, Exchange("discriminator", minimum, anchor, window.frames, answer)
-        return await super().discriminate(minimum=minimum, anchor=anchor, window=window)
-
-    async def localize(self, *, minimum, anchor, window, transition, round_index, rejected_tile):
-        if minimum in self.forced:
-            tile = self.forced[minimum][1]
-            return tile, Exchange("localizer", minimum, anchor, window.frames, tile)
-        return await super().localize(
-            minimum=minimum,
-            anchor=anchor,
-            window=window,
-            transition=transition,
-            round_index=round_index,
-            rejected_tile=rejected_tile,
+        super().__init__(
+            in_contact, forced={m: (kind, (tile, tile)) for m, (kind, tile) in forced.items()}
         )
+        self.fooled = set(fooled)
 
     async def check(self, *, minimum, anchor, frame, transition):
         ok = frame in self.fooled or self._state(frame) == (transition == "contact")

@@ -85,60 +85,32 @@ class StageTimings:
     frames: int = 0
 
 
-@functools.partial(
-    jax.jit, static_argnames=("fps", "n_adj", "n_ac", "max_minima", "gap_min_s", "ego")
-)
-def _motion_3d(
-    depth,
-    boxes,
-    box_valid,
-    uv,
-    uv_valid,
-    length,
-    intrinsics,
-    *,
-    fps,
-    n_adj,
-    n_ac,
-    max_minima,
-    gap_min_s,
-    ego,
-):
+# The dynamics' static options as (name, value) pairs: hashable, so one jit argument carries them.
+DynamicsOptions = tuple[tuple[str, object], ...]
+
+
+@functools.partial(jax.jit, static_argnames=("dynamics", "ego"))
+def _motion_3d(depth, boxes, box_valid, uv, uv_valid, length, intrinsics, *, dynamics, ego):
+    options = dict(dynamics)
     wrist = backproject_clips(depth, uv, uv_valid, intrinsics)
     exclude = jax.vmap(batched_hand_exclusion)(depth, boxes, box_valid, wrist.depth)
     ego_out = egomotion_batch(
         depth, intrinsics, length, exclude, wrist.xyz, wrist.valid, config=ego
     )
-    traj = batched_global_trajectory(wrist.xyz, wrist.valid, length, ego_out.poses, fps=fps)
-    dyn = batched_dynamics(
-        traj.points,
-        traj.valid,
-        length,
-        fps=fps,
-        n_adj=n_adj,
-        n_ac=n_ac,
-        max_minima=max_minima,
-        gap_min_s=gap_min_s,
+    traj = batched_global_trajectory(
+        wrist.xyz, wrist.valid, length, ego_out.poses, fps=options["fps"]
     )
+    dyn = batched_dynamics(traj.points, traj.valid, length, **options)
     return wrist.xyz, wrist.valid, traj, ego_out, dyn
 
 
-@functools.partial(jax.jit, static_argnames=("fps", "n_adj", "n_ac", "max_minima", "gap_min_s"))
-def _motion_2d(uv, uv_motion, uv_valid, length, *, fps, n_adj, n_ac, max_minima, gap_min_s):
+@functools.partial(jax.jit, static_argnames=("dynamics",))
+def _motion_2d(uv, uv_motion, uv_valid, length, *, dynamics):
     # uv stays in each frame's image (crops are cut there); the speed is measured on uv_motion,
     # the wrist in frame 0's image plane when the 2D egomotion ran.
     traj = jax.vmap(fill_gaps)(uv, uv_valid, length)
     moved = jax.vmap(fill_gaps)(uv_motion, uv_valid, length)
-    dyn = batched_dynamics(
-        moved.points,
-        uv_valid,
-        length,
-        fps=fps,
-        n_adj=n_adj,
-        n_ac=n_ac,
-        max_minima=max_minima,
-        gap_min_s=gap_min_s,
-    )
+    dyn = batched_dynamics(moved.points, uv_valid, length, **dict(dynamics))
     return traj, dyn
 
 
@@ -339,12 +311,12 @@ def run_motion(
         shape_key = (key, size)
         start = time.perf_counter()
         max_minima = options.max_minima or minima_slots(batch[0].bucket, fps)
-        static = dict(
-            fps=fps,
-            n_adj=options.n_adj,
-            n_ac=options.n_ac,
-            max_minima=max_minima,
-            gap_min_s=options.gap_min_s,
+        dynamics: DynamicsOptions = (
+            ("fps", fps),
+            ("n_adj", options.n_adj),
+            ("n_ac", options.n_ac),
+            ("max_minima", max_minima),
+            ("gap_min_s", options.gap_min_s),
         )
         if mode == "3d":
             out = _motion_3d(
@@ -356,7 +328,7 @@ def run_motion(
                 arrays["length"],
                 arrays["intrinsics"],
                 ego=options.egomotion,
-                **static,
+                dynamics=dynamics,
             )
         else:
             out = _motion_2d(
@@ -364,7 +336,7 @@ def run_motion(
                 arrays["wrist_uv_motion"],
                 arrays["wrist_valid"],
                 arrays["length"],
-                **static,
+                dynamics=dynamics,
             )
         jax.block_until_ready(out)
         elapsed = time.perf_counter() - start

@@ -66,8 +66,9 @@ class MethodConfig:
         the checker is shown the frame midway between the two and asked the contact state there
         (for two contacts: touching means the earlier one stands; for two separations: apart means
         the earlier one stands), one call per doubled event; two transitions with no frame
-        between them, or a checker that fails, fall back to "order": the checker-confirmed one
-        outranks the feedback round's unchecked answer, and between equals the earlier stands.
+        between them, and variants without the checker (feedback "none"), fall back to "order":
+        the checker-confirmed one outranks the feedback round's unchecked answer, and between
+        equals the earlier stands.
         Not in the paper, which does not say how a doubled event is resolved.
     """
 
