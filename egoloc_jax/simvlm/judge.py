@@ -39,7 +39,8 @@ import numpy as np
 
 from egoloc_jax.simvlm.errors import ErrorModel
 from egoloc_jax.simvlm.images import decode_data_url, split_grid, split_pair
-from egoloc_jax.simvlm.perception import ContactState, PerceptionParams, judge_contact
+from egoloc_jax.simvlm.perception import ContactState, PerceptionParams
+from egoloc_jax.simvlm.picture_memo import judge_contact_memoized
 from egoloc_jax.simvlm.request import ParsedRequest, RequestError
 
 __all__ = [
@@ -121,7 +122,7 @@ def judge_request(
 
     if parsed.role == "discriminator":
         left, right = split_pair(first)
-        sl, sr = judge_contact(left, params), judge_contact(right, params)
+        sl, sr = judge_contact_memoized(left, params), judge_contact_memoized(right, params)
         return _discriminator_verdict(
             state_change(sl, sr),
             key,
@@ -156,7 +157,7 @@ def judge_request(
         )
 
     if parsed.role == "checker":
-        s = judge_contact(first, params)
+        s = judge_contact_memoized(first, params)
         if parsed.target == "contact":
             seen = "yes" if s.in_contact else "no"
         else:
@@ -254,7 +255,7 @@ def _discriminate_one_frame(
     params: PerceptionParams | None,
     sizes: tuple[tuple[int, int], ...],
 ) -> Judgement:
-    s = judge_contact(image, params)
+    s = judge_contact_memoized(image, params)
     if s.hand_visible and s.in_contact:
         seen = "contact"
     elif _is_released(s, image):
@@ -279,7 +280,7 @@ def _grid_states(
     if parsed.grid is None:
         raise RequestError("messages", f"the {parsed.role}'s text has no 'Layout: R x C grid' line")
     rows, cols = parsed.grid
-    return rows * cols, [judge_contact(t, params) for t in split_grid(image, rows, cols)]
+    return rows * cols, [judge_contact_memoized(t, params) for t in split_grid(image, rows, cols)]
 
 
 def _discriminate_grid(

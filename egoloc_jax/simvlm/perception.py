@@ -143,19 +143,29 @@ def classify_pixels(
     Hue and saturation do not change when shading scales a colour, which is why the classes are
     drawn in HSV rather than RGB.
     """
+    skin, objects, _ = _classify_hsv(cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV_FULL), params)
+    return skin, objects
+
+
+def _classify_hsv(
+    hsv: np.ndarray, params: PerceptionParams | None
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """classify_pixels on an HSV image, also returning the (S, V) planes. cv2.LUT and
+    cv2.split are used because NumPy's fancy indexing of a strided hue plane was most of the
+    classifier's time; the classes are the same."""
     p = params or PerceptionParams()
-    hsv = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV_FULL)
-    hue, sat, val = hsv[..., 0], hsv[..., 1], hsv[..., 2]
+    hue, sat, val = cv2.split(hsv)
     skin_lut, object_lut = _hue_luts(p)
     skin = (
-        skin_lut[hue]
+        cv2.LUT(hue, skin_lut.astype(np.uint8)).view(bool)
         & (sat >= round(p.skin_sat_min * 255))
         & (sat <= round(p.skin_sat_max * 255))
         & (val >= round(p.skin_val_min * 255))
     )
     saturated = (sat >= round(p.object_sat_min * 255)) & (val >= round(p.object_val_min * 255))
-    objects = np.where(saturated, object_lut[hue], np.int8(-1))
-    return skin, objects
+    objects = cv2.LUT(hue, object_lut.view(np.uint8)).view(np.int8)
+    objects[~saturated] = -1
+    return skin, objects, (sat, val)
 
 
 def _hue_luts(p: PerceptionParams) -> tuple[np.ndarray, np.ndarray]:
@@ -177,23 +187,57 @@ def _hue_luts(p: PerceptionParams) -> tuple[np.ndarray, np.ndarray]:
 _LUT_CACHE: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
 
 
+def _components(opened: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """cv2.connectedComponentsWithStats (8-connected) over the box holding the mask's pixels,
+    with labels, stats and centroids in the whole picture's coordinates: a class's pixels fill a
+    small part of the picture, and labelling only that part is most of the saving."""
+    bx, by, bw, bh = cv2.boundingRect(opened)
+    labels = np.zeros(opened.shape, dtype=np.int32)
+    # OpenCV labels 2 x 2 blocks in raster order: a box on even coordinates keeps its blocks, and
+    # so the order of the labels (which breaks ties between equally good components).
+    bw, bh = bw + (bx & 1), bh + (by & 1)
+    bx, by = bx & ~1, by & ~1
+    if bw == 0 or bh == 0:
+        return (
+            1,
+            labels,
+            np.array([[0, 0, *opened.shape[::-1], opened.size]], np.int32),
+            np.zeros((1, 2)),
+        )
+    n, box_labels, stats, centroids = cv2.connectedComponentsWithStats(
+        opened[by : by + bh, bx : bx + bw], connectivity=8
+    )
+    labels[by : by + bh, bx : bx + bw] = box_labels
+    stats[1:, cv2.CC_STAT_LEFT] += bx
+    stats[1:, cv2.CC_STAT_TOP] += by
+    # OpenCV's centroid is (sum of coordinates) / area: rebuild the whole picture's sums from the
+    # box's (exact integers), so that the centroids match a whole-picture labelling bit for bit.
+    area = stats[1:, cv2.CC_STAT_AREA].astype(np.float64)[:, None]
+    sums = np.rint(centroids[1:] * area) + area * np.array([bx, by], dtype=np.float64)
+    centroids[1:] = sums / area
+    return n, labels, stats, centroids
+
+
 def _clean(mask: np.ndarray, open_kernel: np.ndarray, min_area: int) -> np.ndarray:
     """Opening, then dropping small components: this removes JPEG colour fringes at edges, thin
     strokes of tile numbers and grid borders, and speckle noise."""
     opened = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_OPEN, open_kernel)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(opened, connectivity=8)
+    n, labels, stats, _ = _components(opened)
     keep = np.zeros(n, dtype=bool)
     keep[1:] = stats[1:, cv2.CC_STAT_AREA] >= min_area
     return keep[labels]
 
 
 def _bridged(
-    image_bgr: np.ndarray, skin: np.ndarray, objects: np.ndarray, p: PerceptionParams, scale: float
+    sat_val: tuple[np.ndarray, np.ndarray],
+    skin: np.ndarray,
+    objects: np.ndarray,
+    p: PerceptionParams,
+    scale: float,
 ) -> np.ndarray:
     """Skin grown through the blended band where it meets an object (uint8 mask)."""
-    hsv = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV_FULL)
-    tinted = (hsv[..., 1] >= round(p.bridge_sat_min * 255)) & (
-        hsv[..., 2] >= round(p.bridge_val_min * 255)
+    tinted = (sat_val[0] >= round(p.bridge_sat_min * 255)) & (
+        sat_val[1] >= round(p.bridge_val_min * 255)
     )
     band = (tinted & (objects < 0) & ~skin).astype(np.uint8)
     grown = skin.astype(np.uint8)
@@ -228,7 +272,7 @@ def judge_contact(image_bgr: np.ndarray, params: PerceptionParams | None = None)
         h, w = image_bgr.shape[:2]
     scale = max(min(h, w), 1) / 480.0
     area = h * w
-    skin_raw, obj_raw = classify_pixels(image_bgr, p)
+    skin_raw, obj_raw, sat_val = _classify_hsv(cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV_FULL), p)
     open_kernel = _disk(max(1.0, p.open_radius_px * scale))
     skin = _clean(skin_raw, open_kernel, max(12, round(p.min_skin_fraction * area)))
     hand_visible = bool(skin.any())
@@ -237,7 +281,7 @@ def judge_contact(image_bgr: np.ndarray, params: PerceptionParams | None = None)
     # JPEG leaves a band of one or two unclassified pixels where skin meets an object, whatever
     # the scale, so the reach is never under the band's width.
     touch_kernel = _disk(max(p.min_touch_radius_px, p.touch_radius_px * scale))
-    skin_near = cv2.dilate(_bridged(image_bgr, skin, obj_raw, p, scale), touch_kernel).astype(bool)
+    skin_near = cv2.dilate(_bridged(sat_val, skin, obj_raw, p, scale), touch_kernel).astype(bool)
     erode_kernel = np.ones((3, 3), np.uint8)
 
     best: tuple[float, int, float, str | None] = (0.0, 0, 0.0, None)
@@ -247,7 +291,7 @@ def judge_contact(image_bgr: np.ndarray, params: PerceptionParams | None = None)
     counts = np.bincount((obj_raw.ravel().astype(np.int16) + 1), minlength=len(OBJECT_NAMES) + 1)
     for cls in np.nonzero(counts[1:] >= min_obj)[0]:
         opened = cv2.morphologyEx((obj_raw == cls).astype(np.uint8), cv2.MORPH_OPEN, open_kernel)
-        n, labels, stats, centroids = cv2.connectedComponentsWithStats(opened, connectivity=8)
+        n, labels, stats, centroids = _components(opened)
         for i in range(1, n):
             x, y, bw, bh, comp_area = stats[i]
             if comp_area < min_obj:
