@@ -85,3 +85,31 @@ def test_paper_tiny_run_is_complete_and_resumable(tmp_path: Path) -> None:
     assert lines == {
         k: len(read_results(out / e["folder"] / "results.jsonl")) for k, e in variants.items()
     }
+
+
+def test_paper_stops_when_a_variant_is_interrupted(tmp_path: Path, monkeypatch, capsys) -> None:
+    """A signal that stops one variant's run stops the command: the partial run is not scored,
+    no later variant starts, no tables are written, and the exit status is 128 + the signal."""
+    import egoloc_jax.pipeline.runner as runner
+    from egoloc_jax.cli import main
+
+    real_run_corpus = runner.run_corpus
+    started: list[str] = []
+
+    def stopped_by_sigterm(corpus, out, **kwargs):
+        started.append(Path(out).name)
+        summary = real_run_corpus(corpus, out, **kwargs)
+        summary.interrupted = "SIGTERM"  # as run_corpus reports a graceful stop
+        return summary
+
+    monkeypatch.setattr(runner, "run_corpus", stopped_by_sigterm)
+    out = tmp_path / "paper"
+    tiny = "--desktil-per-level 1 --trials 1 --tables 4 --size 212x120 --workers 1 --no-report"
+    status = main(["paper", "--out", str(out), *tiny.split()])
+    assert status == 128 + 15
+    assert started == ["egoloc-fb-none"]
+    assert not (out / "runs" / "desktil" / "egoloc-fb-check").exists()
+    assert not (out / "tables.json").exists() and not (out / "tables.md").exists()
+    captured = capsys.readouterr()
+    assert "egoloc-fb-none: stopped by SIGTERM; rerun the same command to resume" in captured.err
+    assert "egoloc-fb-none: done" not in captured.out

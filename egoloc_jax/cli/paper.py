@@ -5,7 +5,9 @@ the low, mid and high clutter levels; ManiTIL-like: --manitil-clips clips), runs
 variant the requested tables need with the simulated VLM (one resumable run folder per variant
 under DIR/runs/<dataset>/<variant>/; the motion stage is computed once per corpus and motion
 setting and reused), scores each, and writes DIR/tables.md, DIR/tables.json and DIR/report.html.
-Rerunning skips finished work. Variants the code cannot run yet are listed as "not available".
+Rerunning skips finished work; SIGTERM or Ctrl-C stops the
+command after the clip-trials in flight (exit status 128 + the signal) and the rerun resumes there.
+Variants the code cannot run yet are listed as "not available".
 
 Tables: 1 (main comparison, per dataset), 2 (SASS ablation), 3 (discriminator input), 4
 (feedback), 5 (std over trials), efficiency (calls, tokens, cost, time), sweep (simulated-VLM
@@ -105,9 +107,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import signal
     import sys
 
-    from egoloc_jax.report.paper import PaperOptions, run_paper
+    from egoloc_jax.report.paper import PaperInterrupted, PaperOptions, run_paper
 
     tables = args.tables if isinstance(args.tables, tuple) else _tables(args.tables)
     scales = (
@@ -125,24 +128,27 @@ def run(args: argparse.Namespace) -> int:
         if given is not None and not given.is_dir():
             print(f"paper: --{name} {given}: not a folder", file=sys.stderr)
             return 2
-    run_paper(
-        PaperOptions(
-            out=args.out,
-            desktil=args.desktil,
-            manitil=args.manitil,
-            desktil_per_level=args.desktil_per_level,
-            manitil_clips=args.manitil_clips,
-            trials=args.trials,
-            tables=tables,
-            sim_error_scale=args.sim_error_scale,
-            sweep_scales=scales,
-            seed=args.seed,
-            synth_seed=args.synth_seed,
-            size=args.size if isinstance(args.size, tuple) else _size(args.size),
-            workers=args.workers,
-            save_prompts=args.save_prompts,
-            report=not args.no_report,
-            report_max_clips=args.report_max_clips,
-        )
+    options = PaperOptions(
+        out=args.out,
+        desktil=args.desktil,
+        manitil=args.manitil,
+        desktil_per_level=args.desktil_per_level,
+        manitil_clips=args.manitil_clips,
+        trials=args.trials,
+        tables=tables,
+        sim_error_scale=args.sim_error_scale,
+        sweep_scales=scales,
+        seed=args.seed,
+        synth_seed=args.synth_seed,
+        size=args.size if isinstance(args.size, tuple) else _size(args.size),
+        workers=args.workers,
+        save_prompts=args.save_prompts,
+        report=not args.no_report,
+        report_max_clips=args.report_max_clips,
     )
+    try:
+        run_paper(options)
+    except PaperInterrupted as stop:  # the shell's convention, as `egoloc run`: 128 + signal
+        print(f"paper: {stop}", file=sys.stderr)
+        return 128 + int(getattr(signal, stop.signal_name, signal.SIGTERM))
     return 0

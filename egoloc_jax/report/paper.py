@@ -39,7 +39,7 @@ from egoloc_jax.evaluation.tables import (
 )
 from egoloc_jax.report.variants import Variant, resolve_variant
 
-__all__ = ["PAPER_FORMAT", "PaperOptions", "run_paper"]
+__all__ = ["PAPER_FORMAT", "PaperInterrupted", "PaperOptions", "run_paper"]
 
 PAPER_FORMAT = "egoloc-paper/1"
 CLUTTER_LEVELS = ("low", "mid", "high")
@@ -65,6 +65,19 @@ class PaperOptions:
     report: bool = True
     report_max_clips: int = 12
     stream: TextIO = field(default=sys.stdout, repr=False)
+
+
+class PaperInterrupted(Exception):
+    """A variant's run was stopped by a signal: its partial results are not scored and no later
+    variant starts. Rerunning the same command resumes that variant where it stopped."""
+
+    def __init__(self, signal_name: str, variant: str) -> None:
+        super().__init__(
+            f"{variant}: stopped by {signal_name}; rerun the same command to resume "
+            "(finished clip-trials and received answers are kept)"
+        )
+        self.signal_name = signal_name
+        self.variant = variant
 
 
 def _say(options: PaperOptions, text: str) -> None:
@@ -281,7 +294,11 @@ def run_paper(options: PaperOptions) -> dict[str, Any]:
                         f" (error scale {variant.error_scale:g}{reuse})",
                     )
                     entry["run"] = _run_variant(options, corpus, run_dir, variant, source)
+                    if entry["run"].get("interrupted"):
+                        raise PaperInterrupted(entry["run"]["interrupted"], prefix)
                 scored = _score(run_dir, truth)
+            except PaperInterrupted:
+                raise
             except Exception as exc:  # one variant failing never loses the others
                 reason = f"failed: {type(exc).__name__}: {exc}"
                 _say(options, f"{prefix}: {reason}")
