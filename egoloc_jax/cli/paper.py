@@ -5,9 +5,9 @@ the low, mid and high clutter levels; ManiTIL-like: --manitil-clips clips), runs
 variant the requested tables need with the simulated VLM (one resumable run folder per variant
 under DIR/runs/<dataset>/<variant>/; the motion stage is computed once per corpus and motion
 setting and reused), scores each, and writes DIR/tables.md, DIR/tables.json and DIR/report.html.
-Rerunning skips finished work; SIGTERM or Ctrl-C stops the
-command after the clip-trials in flight (exit status 128 + the signal) and the rerun resumes there.
-Variants the code cannot run yet are listed as "not available".
+Rerunning skips finished work. SIGTERM or Ctrl-C stops the command after the clip-trials in
+flight (exit status 128 + the signal); the rerun resumes there. Variants the code cannot run yet
+are listed as "not available".
 
 Tables: 1 (main comparison, per dataset), 2 (SASS ablation), 3 (discriminator input), 4
 (feedback), 5 (std over trials), efficiency (calls, tokens, cost, time), sweep (simulated-VLM
