@@ -178,3 +178,15 @@ def test_variants_for_tables_in_row_order_without_duplicates() -> None:
 def test_format_table_still_works() -> None:
     text = format_table("t", [("EgoLoc", {"SR@5": 0.5}, {"SR@5": 0.1})], note="n", with_std=True)
     assert "0.500±0.100" in text and text.endswith("n")
+
+
+def test_a_zero_spread_over_trials_is_shown_and_one_trial_has_none() -> None:
+    def row_text(trials: int, std: float) -> str:
+        base = figs(0.8, 2.0, std=std)
+        entry = Figures(base.means, base.stds, base.efficiency, clips=6, trials=trials)
+        (table,) = build_tables({"desktil": {MAIN_VARIANT: entry}}, corpora=CORPORA, which=["2"])
+        return rows_of(table)[MAIN_VARIANT].cells[0].text
+
+    assert row_text(5, 0.0) == "0.800±0.000"  # deterministic over 5 trials: shown, not hidden
+    assert row_text(5, 1e-17) == "0.800±0.000"  # float noise reads the same
+    assert row_text(1, 0.0) == "0.800"  # one trial: no spread to show

@@ -302,7 +302,9 @@ def _format(value: float | None, std: float | None, digits: int, with_std: bool)
     if value is None:
         return "n/a"
     text = f"{value:.{digits}f}"
-    if with_std and std is not None and std > 0:
+    # A deterministic method over several trials shows ±0.000 too: hiding a zero spread made it
+    # look unmeasured next to a float-noise spread printed as ±0.000.
+    if with_std and std is not None:
         text += f"±{std:.{digits}f}"
     return text
 
@@ -338,7 +340,9 @@ def _row(
     for column in columns:
         value, std = _value(entry, column)
         rounded = None if value is None else round(value, column.digits)
-        cells.append(Cell(_format(value, std, column.digits, with_std), rounded))
+        # One trial has no spread to show (its std is 0 by construction).
+        show_std = with_std and entry.trials != 1
+        cells.append(Cell(_format(value, std, column.digits, show_std), rounded))
     return Row(lead, cells, key=key)
 
 
