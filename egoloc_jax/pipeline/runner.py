@@ -47,6 +47,7 @@ from egoloc_jax.orchestrator import (
     OrchestratorConfig,
 )
 from egoloc_jax.pipeline.config import MethodConfig
+from egoloc_jax.pipeline.progress import RunProgress
 from egoloc_jax.pipeline.results import ResultsFile
 from egoloc_jax.pipeline.vlm_roles import ClipFrames, OrchestratedRoles, RolePrompts
 
@@ -98,6 +99,8 @@ class RunOptions:
         options (`motion_options.json` beside it; for a folder without one, the same N_ac and mode);
         any other clip goes through the motion stage as usual. Without it, a resumed run still
         reuses the records it saved in OUT/dynamics before it stopped (under the same options).
+    progress: True prints progress to standard error, False never, None (the default) only when
+        it is a terminal: there a line rewritten every second, into a file a line a minute.
     handle_signals: on SIGTERM or SIGINT (in the main thread), stop gracefully: no new clip-trial
         and no new VLM request starts, the requests in flight finish and are cached, finished
         clip-trials are written, and the run returns with `summary.interrupted` set. A rerun then
@@ -436,7 +439,7 @@ async def run_corpus_async(
             run = _Run(out, options, orch, summary, prompts)
             worker = loop.run_in_executor(None, motion_worker)
             tasks: set[asyncio.Task[None]] = set()
-            progress = _Progress(options.progress, summary)
+            progress = RunProgress(options.progress, summary, options.trials)
 
             def graceful_stop(name: str) -> None:
                 if run.stop_new and summary.interrupted:
@@ -501,34 +504,6 @@ def _install_signal_handlers(loop: asyncio.AbstractEventLoop, handler) -> list[i
             continue  # not the main thread, or a platform without it: the default behaviour stays
         installed.append(signum)
     return installed
-
-
-class _Progress:
-    def __init__(self, enabled: bool | None, summary: RunSummary) -> None:
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-        self.summary = summary
-        self.last = 0.0
-        self.start = time.perf_counter()
-
-    def maybe_print(self) -> None:
-        now = time.perf_counter()
-        if self.enabled and now - self.last >= 1.0:
-            self.last = now
-            s = self.summary
-            print(
-                f"\r[{now - self.start:6.1f}s] clips {s.motion.clips} through motion, "
-                f"{s.clip_trials_done} clip-trials done ({s.failed} failed), "
-                f"{s.calls} VLM calls, ${s.usd:.2f}",
-                end="",
-                file=sys.stderr,
-                flush=True,
-            )
-
-    def done(self) -> None:
-        if self.enabled:
-            self.last = 0.0
-            self.maybe_print()
-            print(file=sys.stderr)
 
 
 def run_corpus(

@@ -190,7 +190,8 @@ def _run_variant(
         # sends over a hundred images per trial.
         save_prompts=options.save_prompts and variant.key == MAIN_VARIANT,
         concurrency=options.concurrency,
-        progress=False,
+        # A line a minute on standard error: a ManiTIL-like variant runs for many minutes.
+        progress=True,
         **extra,
     )
     vlm = VLMEndpoint(kind="sim", sim_error_scale=variant.error_scale, sim_seed=options.seed)
