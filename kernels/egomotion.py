@@ -134,13 +134,20 @@ def egomotion_clip(
     def step(carry, xs):
         kf_idx, kf_pose, prev_pose, vel, since = carry
         frame, t = xs
-        kf = jax.tree.map(lambda a: jax.lax.dynamic_index_in_dim(a, kf_idx, keepdims=False), frames)
         pred = compose(prev_pose, vel) if config.constant_velocity else prev_pose
         kf_inv = invert(kf_pose)
         # The prior mean is "no motion since the last frame": in a direction the scene leaves
-        # unconstrained, a constant-velocity prior would repeat a slide every frame.
+        # unconstrained, a constant-velocity prior would repeat a slide every frame. The keyframe
+        # is read inside the stack of every frame's maps: copying its maps out every step cost
+        # more than its registration's gathers.
         t_kf, st = register(
-            frame, kf, intr, compose(kf_inv, pred), compose(kf_inv, prev_pose), config=cfg
+            frame,
+            frames,
+            intr,
+            compose(kf_inv, pred),
+            compose(kf_inv, prev_pose),
+            config=cfg,
+            target_index=kf_idx,
         )
         live = t < length
         pose = jnp.where(live, orthonormalize(compose(kf_pose, t_kf)), prev_pose)
@@ -173,7 +180,9 @@ def egomotion_clip(
 
     carry0 = (jnp.zeros((), jnp.int32), eye, eye, eye, jnp.zeros((), jnp.int32))
     ts = jnp.arange(1, num_frames, dtype=jnp.int32)
-    rest = jax.tree.map(lambda a: a[1:], frames)
+    # A source is read only for its grid (points, normals, validity, nearness): the scan's slices
+    # leave out the full-resolution depth and the target tables.
+    rest = jax.tree.map(lambda a: a[1:], frames._replace(depth=None, table=None))
     _, (poses, st, kf_of, switched) = jax.lax.scan(step, carry0, (rest, ts))
 
     def with_first(first_val, rest):

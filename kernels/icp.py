@@ -124,15 +124,22 @@ class IcpStatus(NamedTuple):
 
 class FrameMaps(NamedTuple):
     """A frame prepared for registration: its masked full-resolution depth (where target points are
-    read, so that association adds no sampling offset), and one (points, normals, valid, near)
-    set per level of the grid; near marks the points within IcpConfig.near_hand_radius_m of the
-    hand."""
+    read, so that association adds no sampling offset), and per level of the grid a
+    (points, normals, valid, near, table) set; near marks the points within
+    IcpConfig.near_hand_radius_m of the hand, and table holds one row per grid cell (normal x,
+    y, z, valid, near) so that association fetches what it needs of a target cell in one gather.
+
+    `register` reads the source's points, normals, valid and near, and the target's depth and
+    tables; a stack of FrameMaps (every field with a leading frame axis) is a valid target with
+    `target_index`.
+    """
 
     depth: Float[Array, "H W"]
     points: tuple[Float[Array, "3 h w"], ...]
     normals: tuple[Float[Array, "3 h w"], ...]
     valid: tuple[Bool[Array, "h w"], ...]
     near: tuple[Bool[Array, "h w"], ...]
+    table: tuple[Float[Array, "hw 5"], ...]
 
 
 def prepare_frame(
@@ -149,13 +156,17 @@ def prepare_frame(
     hand_point: the hand (wrist) in this frame's camera coordinates, metres; with hand_valid
     and config.near_hand_radius_m > 0 it marks the near-hand points (none without it).
     """
+    # One pass over the full-resolution image: excluded pixels, holes and non-finite readings
+    # all become 0 ("no reading"), which is all that the grid and the association look at.
+    reading = jnp.isfinite(depth) & (depth > 0)
     if exclude is not None:
-        depth = jnp.where(exclude, jnp.zeros_like(depth), depth)
+        reading = reading & ~exclude
+    z = jnp.where(reading, depth, jnp.zeros_like(depth))
     radius = config.near_hand_radius_m
     use_near = radius > 0 and hand_point is not None
-    pts, nrm, val, near = [], [], [], []
+    pts, nrm, val, near, table = [], [], [], [], []
     for stride, _, _ in config.levels:
-        p, v = backproject_grid(depth, intrinsics, stride=stride)
+        p, v = backproject_grid(z, intrinsics, stride=stride)
         n, nv = grid_normals(p, v, max_jump_rel=config.max_jump_rel)
         pts.append(p)
         nrm.append(n)
@@ -164,11 +175,13 @@ def prepare_frame(
             c = jnp.asarray(hand_point, p.dtype)
             d2 = jnp.sum((p - c[:, None, None]) ** 2, axis=0)
             ok = jnp.ones((), bool) if hand_valid is None else jnp.asarray(hand_valid, bool)
-            near.append(nv & ok & (d2 < radius * radius))
+            nr = nv & ok & (d2 < radius * radius)
         else:
-            near.append(jnp.zeros_like(nv))
-    z = jnp.where(jnp.isfinite(depth) & (depth > 0), depth, jnp.zeros_like(depth))
-    return FrameMaps(z, tuple(pts), tuple(nrm), tuple(val), tuple(near))
+            nr = jnp.zeros_like(nv)
+        near.append(nr)
+        rows = [n[0], n[1], n[2], nv.astype(p.dtype), nr.astype(p.dtype)]
+        table.append(jnp.stack([r.reshape(-1) for r in rows], axis=-1))
+    return FrameMaps(z, tuple(pts), tuple(nrm), tuple(val), tuple(near), tuple(table))
 
 
 class _Stats(NamedTuple):
@@ -208,12 +221,14 @@ def _level(
     src_n: Float[Array, "3 h w"],
     src_v: Bool[Array, "h w"],
     src_near: Bool[Array, "h w"],
-    tgt_depth: Float[Array, "H W"],
-    tgt_n: Float[Array, "3 h w"],
-    tgt_v: Bool[Array, "h w"],
-    tgt_near: Bool[Array, "h w"],
+    tgt_z: Float[Array, " P"],
+    tgt_rows: Float[Array, "C 5"],
+    pix_base: Int[Array, ""],
+    cell_base: Int[Array, ""],
     intrinsics: Float[Array, " 4"],
     *,
+    image_shape: tuple[int, int],
+    grid_shape: tuple[int, int],
     stride: int,
     iterations: int,
     max_dist: float,
@@ -224,24 +239,16 @@ def _level(
     any other), "exclude" (no part), or "verify" (a part only where, at t_init, their residual is
     within the biweight's reach of the scale of the other points; decided once, then fixed)."""
     dtype = src_p.dtype
-    h, w = tgt_v.shape
-    big_h, big_w = tgt_depth.shape
+    h, w = grid_shape
+    big_h, big_w = image_shape
     off = grid_offset(stride)
     px, py, pz = (src_p[k].reshape(-1) for k in range(3))
     nsx, nsy, nsz = (src_n[k].reshape(-1) for k in range(3))
     sv = src_v.reshape(-1)
     src_near_flat = src_near.reshape(-1)
     # The target point comes from the full-resolution pixel, its normal from the nearest grid
-    # cell: one row gather fetches the cell's normal, validity and nearness to the hand together.
-    tgt_rows = jnp.concatenate(
-        [
-            tgt_n.reshape(3, -1),
-            tgt_v.reshape(1, -1).astype(dtype),
-            tgt_near.reshape(1, -1).astype(dtype),
-        ],
-        axis=0,
-    ).T
-    tgt_z = tgt_depth.reshape(-1)
+    # cell: one row gather of the cell's table fetches its normal, validity and nearness to the
+    # hand together. The bases place a frame inside a stack of frames (0 for a lone frame).
     fx, fy, cx, cy = intrinsics[0], intrinsics[1], intrinsics[2], intrinsics[3]
     cos_max = math.cos(math.radians(config.max_angle_deg))
     delta = config.huber_delta_m
@@ -263,10 +270,10 @@ def _level(
         pu = jnp.round(fx * qx * inv_z + cx)
         pv = jnp.round(fy * qy * inv_z + cy)
         inside = front & (pu >= 0) & (pu <= big_w - 1) & (pv >= 0) & (pv <= big_h - 1)
-        pix = jnp.where(inside, pv * big_w + pu, 0).astype(jnp.int32)
+        pix = jnp.where(inside, pv * big_w + pu, 0).astype(jnp.int32) + pix_base
         col = jnp.clip(jnp.round((pu - off) / stride), 0, w - 1)
         row = jnp.clip(jnp.round((pv - off) / stride), 0, h - 1)
-        cell = jnp.where(inside, row * w + col, 0).astype(jnp.int32)
+        cell = jnp.where(inside, row * w + col, 0).astype(jnp.int32) + cell_base
         g = jnp.take(tgt_rows, cell, axis=0, mode="clip")
         nx, ny, nz, tv, tn = (g[:, k] for k in range(5))
         sz = jnp.take(tgt_z, pix, mode="clip")
@@ -359,14 +366,24 @@ def register(
     prior: Float[Array, "4 4"] | None = None,
     *,
     config: IcpConfig = IcpConfig(),
+    target_index: Int[Array, ""] | None = None,
 ) -> tuple[Float[Array, "4 4"], IcpStatus]:
     """T_rel (source camera -> target camera) of two prepared frames, and its status.
 
     `prior` is the mean of the motion prior (IcpConfig.prior_trans); it defaults to `init`.
+    target_index: `target` is a stack of frames (a leading frame axis on every field) and the
+    target is its frame at this index, read in place: a scan over a clip then gathers only the
+    cells that association visits, never a copy of the keyframe's maps.
     """
     dtype = source.points[0].dtype
     t0 = jnp.eye(4, dtype=dtype) if init is None else orthonormalize(init.astype(dtype))
     t_prior = t0 if prior is None else orthonormalize(prior.astype(dtype))
+    image_shape = target.depth.shape[-2:]
+    tgt_z = target.depth.reshape(-1)
+    if target_index is None:
+        index = jnp.zeros((), jnp.int32)
+    else:
+        index = jnp.asarray(target_index, jnp.int32)
     verify = config.near_hand_radius_m > 0
     # Without the near-hand points at every level first, then the finest level again with those
     # of them that the pose so found explains (IcpConfig.near_hand_radius_m).
@@ -377,6 +394,7 @@ def register(
     stats = None
     for li, near_mode in schedule:
         stride, iters, max_dist = config.levels[li]
+        grid = source.valid[li].shape
         t_cur, stats = _level(
             t_cur,
             t_prior,
@@ -384,11 +402,13 @@ def register(
             source.normals[li],
             source.valid[li],
             source.near[li],
-            target.depth,
-            target.normals[li],
-            target.valid[li],
-            target.near[li],
+            tgt_z,
+            target.table[li].reshape(-1, 5),
+            index * (image_shape[0] * image_shape[1]),
+            index * (grid[0] * grid[1]),
             intrinsics.astype(dtype),
+            image_shape=image_shape,
+            grid_shape=grid,
             stride=stride,
             iterations=iters,
             max_dist=max_dist,

@@ -14,7 +14,7 @@ from _depth_scenes import (
     render_depth,
     render_sequence,
 )
-from egoloc_jax.kernels.icp import IcpConfig, icp_batch, icp_pair
+from egoloc_jax.kernels.icp import IcpConfig, icp_batch, icp_pair, prepare_frame, register
 from egoloc_jax.kernels.normals import backproject_grid, grid_normals
 
 W, H = 160, 120
@@ -128,6 +128,27 @@ def test_jit_matches_eager(noisy) -> None:
     t_eager, st_eager = icp_pair(*args, config=cfg)
     np.testing.assert_allclose(np.asarray(t_jit), np.asarray(t_eager), atol=2e-5)
     assert int(st_jit.num_inliers) == int(st_eager.num_inliers)
+
+
+def test_target_read_in_a_stack_matches_the_lone_frame(noisy) -> None:
+    # The egomotion scan reads its keyframe inside the stack of every frame's maps
+    # (target_index) instead of copying it out: the answer must be the same, bit for bit.
+    depth, _, k = noisy
+    cfg = IcpConfig(levels=((8, 2, 0.1), (4, 2, 0.03)), near_hand_radius_m=0.3, loss="tukey")
+    kk = jnp.asarray(k, jnp.float32)
+    hands = jnp.tile(jnp.asarray([0.0, 0.1, 0.8], jnp.float32), (depth.shape[0], 1))
+    stack = jax.vmap(lambda d, c: prepare_frame(d, kk, None, c, config=cfg))(
+        jnp.asarray(depth, jnp.float32), hands
+    )
+    frame = lambda i: jax.tree.map(lambda a: a[i], stack)  # noqa: E731
+    lone = jax.jit(lambda s, t: register(s, t, kk, config=cfg))
+    stacked = jax.jit(lambda s, i: register(s, stack, kk, config=cfg, target_index=i))
+    for src, tgt in ((1, 0), (4, 2), (5, 5)):
+        t_lone, st_lone = lone(frame(src), frame(tgt))
+        t_stack, st_stack = stacked(frame(src), jnp.int32(tgt))
+        np.testing.assert_array_equal(np.asarray(t_stack), np.asarray(t_lone))
+        assert int(st_stack.num_inliers) == int(st_lone.num_inliers) > 0
+        np.testing.assert_array_equal(np.asarray(st_stack.rms), np.asarray(st_lone.rms))
 
 
 def test_batch_matches_loop_masks_padding_and_does_not_retrace(noisy) -> None:
