@@ -37,6 +37,7 @@ sys.path.insert(0, str(ROOT / "tests"))  # the Open3D reference lives beside the
 
 from egoloc_jax.kernels.dynamics import default_window  # noqa: E402
 
+from egoloc_jax.cli._motion_args import parse_icp_levels  # noqa: E402
 from egoloc_jax.io.corpus import iter_corpus  # noqa: E402
 from egoloc_jax.io.pack import pack_clip  # noqa: E402
 from egoloc_jax.motion.record import ClipMotion  # noqa: E402
@@ -63,15 +64,9 @@ def read_floor(corpus: Path, limit: int | None = None) -> tuple[float, int]:
 
 def parse_levels(spec: str) -> tuple[tuple[int, int, float], ...]:
     try:
-        levels = tuple(
-            (int(a), int(b), float(c))
-            for a, b, c in (part.split(",") for part in spec.split(";") if part.strip())
-        )
+        return parse_icp_levels(spec)
     except ValueError as exc:
-        raise SystemExit(f"--icp-levels {spec!r}: expected 'stride,iterations,metres;...'") from exc
-    if not levels:
-        raise SystemExit(f"--icp-levels {spec!r}: no level")
-    return levels
+        raise SystemExit(str(exc)) from exc
 
 
 def motion_options(levels: tuple[tuple[int, int, float], ...] | None) -> MotionOptions:

@@ -5,7 +5,12 @@ import argparse
 import pytest
 from egoloc_jax.kernels.egomotion import EgomotionConfig
 
-from egoloc_jax.cli._motion_args import add_motion_arguments, motion_fields
+from egoloc_jax.cli._motion_args import (
+    _DEFAULT_LEVELS,
+    add_motion_arguments,
+    motion_fields,
+    parse_icp_levels,
+)
 from egoloc_jax.motion.stage import MotionOptions
 
 
@@ -41,8 +46,25 @@ def test_gap_pools_flag_sets_the_stretch_and_zero_turns_it_off() -> None:
         (("--near-hand-radius", "-0.1"), "--near-hand-radius"),
         (("--max-minima", "0"), "--max-minima"),
         (("--gap-pools-s", "-1"), "--gap-pools-s"),
+        (("--icp-levels", "8,3"), "--icp-levels"),
+        (("--icp-levels", "8,0,0.1"), "--icp-levels"),
+        (("--icp-levels", "8,3,0"), "--icp-levels"),
+        (("--icp-levels", ";"), "--icp-levels"),
     ],
 )
 def test_bad_values_name_the_flag(argv, field) -> None:
     with pytest.raises(ValueError, match=field):
         motion_fields(parse(*argv))
+
+
+def test_icp_levels_flag_sets_the_levels_and_keeps_the_rest() -> None:
+    options = MotionOptions(
+        **motion_fields(parse("--icp-levels", "16,3,0.1; 8,2,0.03", "--near-hand-radius", "0.3"))
+    )
+    assert options.egomotion.icp.levels == ((16, 3, 0.1), (8, 2, 0.03))
+    assert options.egomotion.icp.near_hand_radius_m == 0.3
+    assert options.egomotion.icp.prior_trans == EgomotionConfig().icp.prior_trans
+
+
+def test_the_help_states_the_registrations_real_default() -> None:
+    assert parse_icp_levels(_DEFAULT_LEVELS) == EgomotionConfig().icp.levels

@@ -6,6 +6,32 @@ import argparse
 import dataclasses
 from typing import Any
 
+# EgomotionConfig's levels, spelled out so that building the parser imports no JAX; a test
+# keeps the two equal.
+_DEFAULT_LEVELS = "8,3,0.1;4,3,0.03"
+
+
+def parse_icp_levels(spec: str) -> tuple[tuple[int, int, float], ...]:
+    """'stride,iterations,metres;...' as IcpConfig.levels; ValueError naming --icp-levels."""
+    try:
+        levels = tuple(
+            (int(a), int(b), float(c))
+            for a, b, c in (part.split(",") for part in spec.split(";") if part.strip())
+        )
+    except ValueError as exc:
+        raise ValueError(
+            f"--icp-levels {spec!r}: expected 'stride,iterations,metres;...', coarse to fine"
+        ) from exc
+    if not levels:
+        raise ValueError(f"--icp-levels {spec!r}: no level")
+    for stride, iters, dist in levels:
+        if stride < 1 or iters < 1 or not dist > 0:
+            raise ValueError(
+                f"--icp-levels {spec!r}: stride and iterations must be >= 1 and the distance "
+                f"> 0, got {stride},{iters},{dist:g}"
+            )
+    return levels
+
 
 def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
@@ -23,6 +49,15 @@ def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
         help="metres around the wrist that the camera registration first leaves out, then admits "
         "back only where the scene's pose explains them, so a door or drawer the hand moves does "
         "not drag the camera (default 0.45; 0 registers every point but the hand's)",
+    )
+    parser.add_argument(
+        "--icp-levels",
+        default=None,
+        metavar="SPEC",
+        help="camera registration levels, coarse to fine, as 'stride,iterations,metres;...' "
+        "(grid stride in pixels, Gauss-Newton steps, pair rejection distance; default "
+        f"'{_DEFAULT_LEVELS}'). '16,3,0.1;8,3,0.03' is about twice as fast for more drift "
+        "(README, Performance)",
     )
     parser.add_argument(
         "--max-minima",
@@ -56,8 +91,13 @@ def motion_fields(args: argparse.Namespace) -> dict[str, Any]:
         "max_minima": args.max_minima,
         "gap_min_s": args.gap_pools_s or None,
     }
+    icp_changes: dict[str, Any] = {}
     if args.near_hand_radius is not None:
+        icp_changes["near_hand_radius_m"] = args.near_hand_radius
+    if args.icp_levels is not None:
+        icp_changes["levels"] = parse_icp_levels(args.icp_levels)
+    if icp_changes:
         default = EgomotionConfig()
-        icp = dataclasses.replace(default.icp, near_hand_radius_m=args.near_hand_radius)
+        icp = dataclasses.replace(default.icp, **icp_changes)
         fields["egomotion"] = dataclasses.replace(default, icp=icp)
     return fields
