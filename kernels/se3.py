@@ -159,13 +159,18 @@ def se3_log(t: Float[Array, "4 4"]) -> Float[Array, " 6"]:
     rot, trans = t[:3, :3], t[:3, 3]
     w = so3_log(rot)
     theta2 = jnp.sum(w * w)
-    small = theta2 < _small_angle_tol(t.dtype)
+    # V^-1 = I - K/2 + D K^2, D = (1 - (t sin t) / (2 (1 - cos t))) / t^2. The closed form cancels
+    # twice (1 - cos t, then 1 - ~1), so D comes out with a relative error of about eps / t^4
+    # and the translation with eps / (12 t^2); the series 1/12 + t^2/720 + t^4/30240 errs by
+    # about t^8 / 1.2e6 there. The two meet near t^2 = (1e5 eps)^(1/5): about 0.41 in float32
+    # and 0.0077 in float64, where both are near eps. The shared sqrt(eps) switch left float64
+    # translations off by 1e-9 just above it.
+    small = theta2 < (1e5 * float(jnp.finfo(t.dtype).eps)) ** 0.2
     t2 = jnp.where(small, jnp.ones_like(theta2), theta2)
     th = jnp.sqrt(t2)
-    # V^-1 = I - K/2 + D K^2 with D = (1 - (t sin t) / (2 (1 - cos t))) / t^2 -> 1/12 + t^2/720
     d = jnp.where(
         small,
-        1.0 / 12.0 + theta2 / 720.0,
+        1.0 / 12.0 + theta2 / 720.0 + theta2 * theta2 / 30240.0,
         (1.0 - th * jnp.sin(th) / (2.0 * (1.0 - jnp.cos(th)))) / t2,
     )
     k = hat(w)

@@ -54,6 +54,35 @@ def test_se3_log_exp_round_trip(v: np.ndarray, direction: np.ndarray, angle: flo
         np.testing.assert_allclose(np.asarray(_se3_exp(_se3_log(t))), np.asarray(t), atol=1e-12)
 
 
+def _left_jacobian(w: np.ndarray) -> np.ndarray:
+    """V = I + (1 - cos t)/t^2 K + (t - sin t)/t^3 K^2, by SciPy's rotation and a dense
+    quadrature of exp(s K) over s in [0, 1] (Simpson): a reference independent of either branch."""
+    s = np.linspace(0.0, 1.0, 2001)
+    mats = Rotation.from_rotvec(s[:, None] * w[None]).as_matrix()
+    weights = np.ones_like(s)
+    weights[1:-1:2], weights[2:-1:2] = 4.0, 2.0
+    return np.tensordot(weights, mats, axes=1) * (s[1] - s[0]) / 3.0
+
+
+def test_se3_log_is_accurate_at_every_angle_in_both_dtypes() -> None:
+    # The translation's D coefficient cancels twice in closed form; a switch to its series at
+    # sqrt(eps) left float64 off by 4e-9 and float32 by 2e-4 at some angles in (1e-6, 3).
+    rng = np.random.default_rng(3)
+    for dtype, atol in ((jnp.float64, 1e-11), (jnp.float32, 2e-6)):
+        with jax.enable_x64(dtype == jnp.float64):
+            for angle in np.geomspace(1e-6, 3.0, 60):
+                axis = rng.normal(size=3)
+                w = axis / np.linalg.norm(axis) * angle
+                v = rng.uniform(-1.0, 1.0, 3)
+                t = np.eye(4)
+                t[:3, :3] = Rotation.from_rotvec(w).as_matrix()
+                t[:3, 3] = _left_jacobian(w) @ v
+                xi = np.asarray(_se3_log(jnp.asarray(t, dtype)), np.float64)
+                np.testing.assert_allclose(
+                    xi, np.concatenate([v, w]), atol=atol, err_msg=str(angle)
+                )
+
+
 def test_log_of_scipy_rotations_near_pi() -> None:
     # The angle-axis formula is ill-conditioned at pi; the quaternion route is not.
     for angle in (np.pi - 1e-6, np.pi - 1e-3, 3.0):
