@@ -380,10 +380,7 @@ def register(
     t_prior = t0 if prior is None else orthonormalize(prior.astype(dtype))
     image_shape = target.depth.shape[-2:]
     tgt_z = target.depth.reshape(-1)
-    if target_index is None:
-        index = jnp.zeros((), jnp.int32)
-    else:
-        index = jnp.asarray(target_index, jnp.int32)
+    index = jnp.asarray(0 if target_index is None else target_index, jnp.int32)
     verify = config.near_hand_radius_m > 0
     # Without the near-hand points at every level first, then the finest level again with those
     # of them that the pose so found explains (IcpConfig.near_hand_radius_m).

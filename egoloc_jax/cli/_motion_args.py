@@ -24,13 +24,7 @@ def parse_icp_levels(spec: str) -> tuple[tuple[int, int, float], ...]:
         ) from exc
     if not levels:
         raise ValueError(f"--icp-levels {spec!r}: no level")
-    for stride, iters, dist in levels:
-        if stride < 1 or iters < 1 or not dist > 0:
-            raise ValueError(
-                f"--icp-levels {spec!r}: stride and iterations must be >= 1 and the distance "
-                f"> 0, got {stride},{iters},{dist:g}"
-            )
-    return levels
+    return levels  # the ranges are IcpConfig's to check (motion_fields names the flag)
 
 
 def add_motion_arguments(parser: argparse.ArgumentParser) -> None:
@@ -98,6 +92,9 @@ def motion_fields(args: argparse.Namespace) -> dict[str, Any]:
         icp_changes["levels"] = parse_icp_levels(args.icp_levels)
     if icp_changes:
         default = EgomotionConfig()
-        icp = dataclasses.replace(default.icp, **icp_changes)
+        try:
+            icp = dataclasses.replace(default.icp, **icp_changes)
+        except ValueError as exc:  # the radius was checked above: only the levels are left
+            raise ValueError(f"--icp-levels: {exc}") from exc
         fields["egomotion"] = dataclasses.replace(default, icp=icp)
     return fields
