@@ -1,5 +1,7 @@
 """The state machine's logic, with a scripted judge that answers from a known in-contact timeline."""
 
+import asyncio
+
 import numpy as np
 import pytest
 
@@ -338,3 +340,100 @@ def test_doubled_option_is_checked_and_named() -> None:
     assert "doubled=order" in MethodConfig(doubled="order").name
     with pytest.raises(ValueError, match="doubled"):
         MethodConfig(doubled="later")
+
+
+class GatedRoles(ScriptedRoles):
+    """Each discriminator call waits until every minimum has one in flight (a loop that ran the
+    minima one after another would never get there), then answers after a delay chosen per
+    minimum, so that the minima finish out of order."""
+
+    def __init__(self, in_contact: np.ndarray, minima: int, delay_s: dict[int, float]) -> None:
+        super().__init__(in_contact)
+        self.minima = minima
+        self.delay_s = delay_s
+        self.started: set[int] = set()
+        self.all_started = asyncio.Event()
+
+    async def discriminate(self, *, minimum: int, anchor: int, window):
+        self.started.add(minimum)
+        if len(self.started) == self.minima:
+            self.all_started.set()
+        await self.all_started.wait()
+        await asyncio.sleep(self.delay_s.get(minimum, 0.0))
+        return await super().discriminate(minimum=minimum, anchor=anchor, window=window)
+
+
+def three_pools() -> list[AnchorPool]:
+    weights = (0.1, 0.2, 0.4, 0.2, 0.1)
+    return [
+        AnchorPool(frames=(8, 9, 10, 11, 12), weights=weights),
+        AnchorPool(frames=(18, 19, 20, 21, 22), weights=weights),
+        AnchorPool(frames=(25, 26, 27, 28, 29), weights=weights),  # no event: five "neither"
+    ]
+
+
+async def test_minima_run_concurrently_and_report_in_minimum_order() -> None:
+    flags = contact_timeline(32, 10, 20)
+    sequential = await localize_minima(
+        three_pools(),
+        ScriptedRoles(flags),
+        first_available,
+        num_frames=32,
+        fps=5.0,
+        config=MethodConfig(),
+    )
+    for delays in ({0: 0.05, 1: 0.0, 2: 0.0}, {0: 0.0, 1: 0.05, 2: 0.02}):
+        gated = GatedRoles(flags, minima=3, delay_s=delays)
+        result = await asyncio.wait_for(
+            localize_minima(
+                three_pools(),
+                gated,
+                first_available,
+                num_frames=32,
+                fps=5.0,
+                config=MethodConfig(),
+            ),
+            timeout=10,
+        )
+        assert gated.all_started.is_set()
+        assert result == sequential
+    assert [c.minimum for c in sequential.calls] == [0, 0, 0, 1, 1, 1, 2, 2, 2, 2, 2]
+    assert sequential.timeline.segments == ((10, 20),)
+
+
+class StopOnMinimum(ScriptedRoles):
+    """Minimum 1 fails at once; every other minimum's call hangs until it is cancelled."""
+
+    class Stop(Exception):
+        pass
+
+    def __init__(self, in_contact: np.ndarray) -> None:
+        super().__init__(in_contact)
+        self.cancelled: list[int] = []
+
+    async def discriminate(self, *, minimum: int, anchor: int, window):
+        if minimum == 1:
+            raise self.Stop("the run is stopping")
+        try:
+            await asyncio.Event().wait()
+        except asyncio.CancelledError:
+            self.cancelled.append(minimum)
+            raise
+        raise AssertionError("unreachable")
+
+
+async def test_a_failing_minimum_cancels_the_others_and_is_raised_as_itself() -> None:
+    roles = StopOnMinimum(contact_timeline(32, 10, 20))
+    with pytest.raises(StopOnMinimum.Stop, match="stopping"):
+        await asyncio.wait_for(
+            localize_minima(
+                three_pools(),
+                roles,
+                first_available,
+                num_frames=32,
+                fps=5.0,
+                config=MethodConfig(),
+            ),
+            timeout=10,
+        )
+    assert sorted(roles.cancelled) == [0, 2]

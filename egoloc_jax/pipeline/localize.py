@@ -3,8 +3,11 @@
 For each velocity minimum: sample an anchor among its candidates (a sampled one leaves the pool),
 ask the discriminator; on "neither" resample, at most n_ac times; otherwise ask the localizer, then
 the checker; on a "no", run the second localizer round with the rejected frame as a negative
-example, whose answer is final. Then merge and pair the events of all minima (egoloc_jax.pipeline.
-events). Where two of them are one doubled event (two contacts with no separation between, or two
+example, whose answer is final. The minima are independent of one another (each draws from its
+own pool, seeded by its index), so they run concurrently: a clip waits for its longest chain of
+calls, not for the sum of them, and the outcome and the recorded calls (in minimum order) are those
+of the paper's one-after-another loop. Then merge and pair the events of all minima
+(egoloc_jax.pipeline.events). Where two of them are one doubled event (two contacts with no separation between, or two
 separations with no contact between), the checker is asked about the frame midway: the contact
 state there says which of the two is the transition (MethodConfig.doubled); without a frame
 between them, a transition the checker accepted outranks a second-round answer, which nobody
@@ -16,9 +19,10 @@ The VLM is reached through a `RoleCaller`, so this module knows nothing of HTTP,
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import asyncio
+from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
@@ -34,6 +38,8 @@ __all__ = [
     "RoleCaller",
     "localize_minima",
 ]
+
+_T = TypeVar("_T")
 
 
 @dataclass(frozen=True)
@@ -124,33 +130,25 @@ async def localize_minima(
     fps: float,
     config: MethodConfig,
 ) -> Localization:
-    """Run stages 3 to 8 over every minimum of one clip."""
+    """Run stages 3 to 8 over every minimum of one clip, the minima concurrently."""
+    stride = config.window_stride(fps)
+    outcomes = await _all_or_cancel(
+        [
+            _localize_pool(
+                m, pool, roles, draw, num_frames=num_frames, stride=stride, config=config
+            )
+            for m, pool in enumerate(pools)
+        ]
+    )
     calls: list[Exchange] = []
     found: dict[str, list[int]] = {"contact": [], "separation": []}
     confirmed: dict[str, list[bool]] = {"contact": [], "separation": []}
-    stride = config.window_stride(fps)
-    for m, pool in enumerate(pools):
-        weights = np.asarray(pool.weights, dtype=np.float64)
-        available = weights > 0
-        for attempt in range(min(config.n_ac, len(pool.frames))):
-            if not available.any():
-                break
-            index = draw(m, attempt, weights, available.copy())
-            if not available[index]:
-                raise RuntimeError(f"anchor sampler returned excluded candidate {index}")
-            available[index] = False
-            anchor = int(pool.frames[index])
-            window = window_frames(anchor, config.n_adj, num_frames, stride=stride)
-            transition, exchange = await roles.discriminate(minimum=m, anchor=anchor, window=window)
-            calls.append(exchange)
-            if transition not in ("contact", "separation"):
-                continue  # "neither": resample from this minimum's remaining candidates
-            frame, accepted = await _localize_with_feedback(
-                roles, calls, m, anchor, window, transition, config
-            )
+    for exchanges, event in outcomes:
+        calls.extend(exchanges)
+        if event is not None:
+            transition, frame, accepted = event
             found[transition].append(frame)
             confirmed[transition].append(accepted)
-            break
     timeline, doubled_checks = await _pair_checking_doubles(
         found, confirmed, roles, calls, num_frames=num_frames, fps=fps, config=config
     )
@@ -163,6 +161,54 @@ async def localize_minima(
         raw_separation_confirmed=tuple(confirmed["separation"]),
         doubled_checks=doubled_checks,
     )
+
+
+async def _localize_pool(
+    m: int,
+    pool: AnchorPool,
+    roles: RoleCaller,
+    draw: DrawAnchor,
+    *,
+    num_frames: int,
+    stride: int,
+    config: MethodConfig,
+) -> tuple[list[Exchange], tuple[str, int, bool] | None]:
+    """One minimum: its calls in order, and the transition it found (kind, frame, checker
+    accepted), or None when every anchor drawn was answered "neither"."""
+    calls: list[Exchange] = []
+    weights = np.asarray(pool.weights, dtype=np.float64)
+    available = weights > 0
+    for attempt in range(min(config.n_ac, len(pool.frames))):
+        if not available.any():
+            break
+        index = draw(m, attempt, weights, available.copy())
+        if not available[index]:
+            raise RuntimeError(f"anchor sampler returned excluded candidate {index}")
+        available[index] = False
+        anchor = int(pool.frames[index])
+        window = window_frames(anchor, config.n_adj, num_frames, stride=stride)
+        transition, exchange = await roles.discriminate(minimum=m, anchor=anchor, window=window)
+        calls.append(exchange)
+        if transition not in ("contact", "separation"):
+            continue  # "neither": resample from this minimum's remaining candidates
+        frame, accepted = await _localize_with_feedback(
+            roles, calls, m, anchor, window, transition, config
+        )
+        return calls, (transition, frame, accepted)
+    return calls, None
+
+
+async def _all_or_cancel(jobs: Sequence[Awaitable[_T]]) -> list[_T]:
+    """Await every job concurrently, results in order. The first failure cancels the others and is
+    raised as itself (a stopping run's Draining, an exhausted budget), not wrapped in a group."""
+    tasks = [asyncio.ensure_future(job) for job in jobs]
+    try:
+        return list(await asyncio.gather(*tasks))
+    except BaseException:
+        for task in tasks:
+            task.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+        raise
 
 
 async def _pair_checking_doubles(
