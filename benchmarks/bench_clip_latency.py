@@ -11,7 +11,8 @@ latency drawn per request (log-normal, median --latency-ms), and reports per cli
 
 - calls: every VLM call the clip made (what it costs);
 - chain: the longest run of calls that had to wait for one another (EgoLoc: the longest minimum's
-  calls plus the doubled-event checks after pairing; T-PIVOT: all of its grids; GreedyVLM: one);
+  calls plus the doubled-event checks after pairing; T-PIVOT: all of its grids; GreedyVLM: one;
+  egoloc_jax.evaluation.efficiency.longest_chain, the efficiency table's "calls in series");
 - latency: the clip's wall time from its first call to its last answer.
 
 Figures come from the simulated VLM: they measure the pipeline, not GPT-4o.
@@ -27,11 +28,10 @@ import json
 import shutil
 import statistics
 import sys
-from collections import Counter
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from egoloc_jax.evaluation.efficiency import longest_chain
 from egoloc_jax.io.corpus import clip_dirs
 from egoloc_jax.pipeline.config import MethodConfig
 from egoloc_jax.pipeline.runner import RunOptions, VLMEndpoint, run_corpus
@@ -45,15 +45,6 @@ METHODS: tuple[MethodConfig, ...] = (
 )
 
 
-def longest_chain(strategy: str, calls: Sequence[dict[str, Any]]) -> int:
-    """The most calls of one clip that had to wait for one another."""
-    if strategy != "egoloc":
-        return len(calls)  # T-PIVOT's grids and GreedyVLM's one call are one chain
-    per_minimum = Counter(c["minimum"] for c in calls if c["minimum"] >= 0)
-    after_pairing = sum(1 for c in calls if c["minimum"] < 0)
-    return max(per_minimum.values(), default=0) + after_pairing
-
-
 def summarize(config: MethodConfig, results: Path) -> dict[str, Any]:
     lines = [json.loads(line) for line in results.read_text().splitlines() if line.strip()]
     ok = [line for line in lines if line["status"] == "ok"]
@@ -65,9 +56,7 @@ def summarize(config: MethodConfig, results: Path) -> dict[str, Any]:
         "clips": len(ok),
         "failed": len(lines) - len(ok),
         "calls_per_clip": statistics.fmean(len(line["calls"]) for line in ok),
-        "chain_per_clip": statistics.fmean(
-            longest_chain(config.strategy, line["calls"]) for line in ok
-        ),
+        "chain_per_clip": statistics.fmean(longest_chain(line["calls"]) for line in ok),
         "latency_s_median": statistics.median(latency),
         "latency_s_mean": statistics.fmean(latency),
     }

@@ -1,33 +1,15 @@
-"""The latency benchmark's count of calls that wait for one another."""
+"""The latency benchmark's summary of a run."""
 
 import json
 
 import pytest
 
-from benchmarks.bench_clip_latency import longest_chain, summarize
+from benchmarks.bench_clip_latency import summarize
 from egoloc_jax.pipeline.config import MethodConfig
 
 
 def call(role: str, minimum: int) -> dict:
     return {"role": role, "minimum": minimum}
-
-
-def test_egoloc_chain_is_the_longest_minimum_plus_the_checks_after_pairing() -> None:
-    calls = (
-        [call("discriminator", 0), call("localizer", 0), call("checker", 0)]
-        + [call("discriminator", 1)] * 5  # an event-less minimum: five "neither"
-        + [call("discriminator", 2), call("localizer", 2), call("checker", 2)]
-        + [call("checker", -1)]  # a doubled event, decided after every minimum answered
-    )
-    assert longest_chain("egoloc", calls) == 6
-    assert longest_chain("egoloc", []) == 0
-
-
-def test_tpivot_and_greedy_chains_are_all_their_calls() -> None:
-    # T-PIVOT numbers its grids as "minimum", but each one waits for the answer before it.
-    grids = [call("tpivot", i) for i in (0, 1, 2, 3, 0, 1, 2)]
-    assert longest_chain("tpivot", grids) == 7
-    assert longest_chain("greedy", [call("greedy", 0)]) == 1
 
 
 def test_summary_reads_a_run_and_refuses_one_with_no_finished_clip(tmp_path) -> None:

@@ -5,6 +5,7 @@ import asyncio
 import numpy as np
 import pytest
 
+from egoloc_jax.evaluation.efficiency import longest_chain
 from egoloc_jax.pipeline.config import MethodConfig
 from egoloc_jax.pipeline.localize import AnchorPool, Exchange, localize_minima
 
@@ -398,6 +399,8 @@ async def test_minima_run_concurrently_and_report_in_minimum_order() -> None:
         assert gated.all_started.is_set()
         assert result == sequential
     assert [c.minimum for c in sequential.calls] == [0, 0, 0, 1, 1, 1, 2, 2, 2, 2, 2]
+    # What the clip waits for: the event-less minimum's five calls, not all eleven.
+    assert longest_chain([c.to_json() for c in sequential.calls]) == 5
     assert sequential.timeline.segments == ((10, 20),)
 
 

@@ -1,8 +1,9 @@
-"""Efficiency figures from results lines: calls, calls per true event, tokens, cost, time."""
+"""Efficiency figures from results lines: calls, calls per true event, calls in series, tokens,
+cost, time."""
 
 import pytest
 
-from egoloc_jax.evaluation.efficiency import run_efficiency
+from egoloc_jax.evaluation.efficiency import longest_chain, run_efficiency
 
 
 def line(clip: str, trial: int, calls: int, tokens: int, usd: float, wall: float) -> dict:
@@ -48,3 +49,37 @@ def test_without_truth_calls_per_event_is_none() -> None:
     assert eff.overall["calls_per_event"] is None
     assert eff.per_clip["a"]["calls_per_event"] is None
     assert eff.overall["calls"] == 3
+
+
+def call(role: str, minimum: int) -> dict:
+    return {"role": role, "minimum": minimum}
+
+
+def test_egoloc_chain_is_the_longest_minimum_plus_the_checks_after_pairing() -> None:
+    calls = (
+        [call("discriminator", 0), call("localizer", 0), call("checker", 0)]
+        + [call("discriminator", 1)] * 5  # an event-less minimum: five "neither"
+        + [call("discriminator", 2), call("localizer", 2), call("checker", 2)]
+        + [call("checker", -1)]  # a doubled event, decided after every minimum answered
+    )
+    assert longest_chain(calls) == 6
+    assert longest_chain([]) == 0
+
+
+def test_tpivot_and_greedy_chains_are_all_their_calls() -> None:
+    # T-PIVOT numbers its grids as "minimum", but each one waits for the answer before it.
+    grids = [call("tpivot_contact", i) for i in (0, 1, 2, 3)]
+    grids += [call("tpivot_separation", i) for i in (0, 1, 2)]
+    assert longest_chain(grids) == 7
+    assert longest_chain([call("greedy", 0)]) == 1
+
+
+def test_calls_in_series_is_a_figure_of_every_clip_and_of_the_run() -> None:
+    egoloc = [call("discriminator", 0)] * 3 + [call("discriminator", 1)] * 5 + [call("checker", -1)]
+    records = [
+        {"clip": "a", "trial": 0, "calls": egoloc, "usage": {"calls": 9}},
+        {"clip": "b", "trial": 0, "calls": [call("greedy", 0)], "usage": {"calls": 1}},
+    ]
+    eff = run_efficiency(records)
+    assert eff.per_clip["a"]["chain_calls"] == 6 and eff.per_clip["b"]["chain_calls"] == 1
+    assert eff.overall["chain_calls"] == pytest.approx(3.5)

@@ -1,4 +1,5 @@
-"""What a run spent: VLM calls, calls per true event, image (prompt) tokens, cost and wall time.
+"""What a run spent: VLM calls, calls per true event, the longest chain of calls, image (prompt)
+tokens, cost and wall time.
 
 Read from the results' `usage` (and `calls`) of each clip and trial. Per clip the figures are the
 mean over its trials; the corpus figures are the mean per clip of each trial, given as the mean and
@@ -6,21 +7,31 @@ the standard deviation over trials, like the accuracy figures (aggregate.py). `c
 the calls of a trial over the true transitions (contacts plus separations) of the clips it covers;
 it needs the ground truth and is None without it or where a clip has no true transition.
 With the simulated VLM, tokens and cost are what GPT-4o would bill for the same images.
+
+`chain_calls` is what a clip waits for, counted in calls rather than seconds, so that it does not
+depend on the load a run was under: the longest run of calls that each wait for the one before.
+EgoLoc's velocity minima are independent (egoloc_jax.pipeline.localize runs them concurrently), so
+its chain is its longest minimum plus the doubled-event checks made after pairing; every call of
+T-PIVOT waits for the grid before it, and GreedyVLM makes one.
 """
 
 from __future__ import annotations
 
 import math
-from collections import defaultdict
-from collections.abc import Iterable, Mapping
+from collections import Counter, defaultdict
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["EFFICIENCY_KEYS", "Efficiency", "run_efficiency"]
+__all__ = ["EFFICIENCY_KEYS", "Efficiency", "longest_chain", "run_efficiency"]
+
+# EgoLoc's roles within one velocity minimum; a call with a minimum below 0 comes after pairing.
+_PER_MINIMUM_ROLES = frozenset({"discriminator", "localizer", "checker", "localizer_round2"})
 
 EFFICIENCY_KEYS: tuple[str, ...] = (
     "calls",
     "calls_per_event",
+    "chain_calls",
     "requests",
     "prompt_tokens",
     "completion_tokens",
@@ -49,6 +60,19 @@ class Efficiency:
         }
 
 
+def longest_chain(calls: Sequence[Mapping[str, Any]]) -> int:
+    """The most calls of one clip-trial that had to wait for one another (module docstring)."""
+    per_minimum: Counter[int] = Counter()
+    in_one_chain = 0
+    for call in calls:
+        minimum = int(call.get("minimum", -1))
+        if call.get("role") in _PER_MINIMUM_ROLES and minimum >= 0:
+            per_minimum[minimum] += 1
+        else:
+            in_one_chain += 1  # T-PIVOT's grids, GreedyVLM's call, EgoLoc's checks after pairing
+    return max(per_minimum.values(), default=0) + in_one_chain
+
+
 def _usage_figures(record: Mapping[str, Any]) -> dict[str, float]:
     usage = record.get("usage") or {}
     calls = usage.get("calls")
@@ -56,6 +80,7 @@ def _usage_figures(record: Mapping[str, Any]) -> dict[str, float]:
         calls = len(record.get("calls") or [])
     return {
         "calls": float(calls),
+        "chain_calls": float(longest_chain(record.get("calls") or [])),
         "requests": float(usage.get("requests", 0) or 0),
         "prompt_tokens": float(usage.get("prompt_tokens", 0) or 0),
         "completion_tokens": float(usage.get("completion_tokens", 0) or 0),

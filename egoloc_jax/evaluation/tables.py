@@ -282,6 +282,7 @@ STD_COLUMNS: tuple[Column, ...] = (
 EFFICIENCY_COLUMNS: tuple[Column, ...] = (
     Column("calls", "VLM calls/clip↓", "low", "efficiency", 1),
     Column("calls_per_event", "calls/true event↓", "low", "efficiency", 2),
+    Column("chain_calls", "calls in series/clip↓", "low", "efficiency", 1),
     Column("prompt_tokens", "image+prompt tokens/clip↓", "low", "efficiency", 0),
     Column("usd", "USD/clip↓", "low", "efficiency", 4),
     Column("wall_s", "wall s/clip↓", "low", "efficiency", 2),
@@ -478,8 +479,10 @@ def build_tables(
                     "efficiency",
                     "Efficiency",
                     f"What each approach spends per clip (mean over trials) on {where}: VLM calls, "
-                    "calls per true transition, prompt tokens (images and text), cost, and wall time (each "
-                    "clip-trial's elapsed time with many in flight at once: latency, not compute). "
+                    "calls per true transition, calls in series (the longest run of calls that each wait "
+                    "for the one before: what a clip's latency is made of, whatever the load), prompt "
+                    "tokens (images and text), cost, and wall time (each clip-trial's elapsed time with "
+                    "many in flight at once: it includes the queueing). "
                     f"Tokens and cost are what GPT-4o would bill for the same requests. {SIMULATED_VLM_NOTE} "
                     f"{LEGEND_MD}",
                     ("Approach",),
