@@ -31,9 +31,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from egoloc_jax.evaluation.efficiency import longest_chain
+from egoloc_jax.evaluation.efficiency import run_efficiency
 from egoloc_jax.io.corpus import clip_dirs
 from egoloc_jax.pipeline.config import MethodConfig
+from egoloc_jax.pipeline.results import read_results
 from egoloc_jax.pipeline.runner import RunOptions, VLMEndpoint, run_corpus
 
 METHODS: tuple[MethodConfig, ...] = (
@@ -46,19 +47,19 @@ METHODS: tuple[MethodConfig, ...] = (
 
 
 def summarize(config: MethodConfig, results: Path) -> dict[str, Any]:
-    lines = [json.loads(line) for line in results.read_text().splitlines() if line.strip()]
-    ok = [line for line in lines if line["status"] == "ok"]
+    records = read_results(results)
+    ok = [record for record in records if record["status"] == "ok"]
     if not ok:
-        raise RuntimeError(f"{results}: no clip finished ({len(lines)} failed)")
-    latency = [line["usage"]["wall_s"] for line in ok]
+        raise RuntimeError(f"{results}: no clip finished ({len(records)} failed)")
+    spent = run_efficiency(ok).overall  # one trial: the means over the clips
     return {
         "method": config.name,
         "clips": len(ok),
-        "failed": len(lines) - len(ok),
-        "calls_per_clip": statistics.fmean(len(line["calls"]) for line in ok),
-        "chain_per_clip": statistics.fmean(longest_chain(line["calls"]) for line in ok),
-        "latency_s_median": statistics.median(latency),
-        "latency_s_mean": statistics.fmean(latency),
+        "failed": len(records) - len(ok),
+        "calls_per_clip": spent["calls"],
+        "chain_per_clip": spent["chain_calls"],
+        "latency_s_median": statistics.median(record["usage"]["wall_s"] for record in ok),
+        "latency_s_mean": spent["wall_s"],
     }
 
 

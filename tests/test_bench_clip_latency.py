@@ -14,12 +14,14 @@ def call(role: str, minimum: int) -> dict:
 
 def test_summary_reads_a_run_and_refuses_one_with_no_finished_clip(tmp_path) -> None:
     ok = {
+        "clip": "a",
+        "trial": 0,
         "status": "ok",
         "calls": [call("discriminator", 0)] * 2 + [call("discriminator", 1)],
-        "usage": {"wall_s": 3.0},
+        "usage": {"calls": 3, "wall_s": 3.0},
     }
-    other = ok | {"usage": {"wall_s": 5.0}}
-    failed = {"status": "failed", "calls": [], "usage": {"wall_s": 0.0}}
+    other = ok | {"clip": "b", "usage": {"calls": 3, "wall_s": 5.0}}
+    failed = {"clip": "c", "trial": 0, "status": "failed", "calls": [], "usage": {"wall_s": 0.0}}
     results = tmp_path / "results.jsonl"
     results.write_text("\n".join(json.dumps(x) for x in (ok, other, failed)) + "\n")
     row = summarize(MethodConfig(), results)

@@ -25,7 +25,8 @@ from typing import Any
 
 __all__ = ["EFFICIENCY_KEYS", "Efficiency", "longest_chain", "run_efficiency"]
 
-# EgoLoc's roles within one velocity minimum; a call with a minimum below 0 comes after pairing.
+# EgoLoc's roles within one velocity minimum, as the results name them (docs/baselines.md); its
+# calls with a minimum below 0 come after pairing.
 _PER_MINIMUM_ROLES = frozenset({"discriminator", "localizer", "checker", "localizer_round2"})
 
 EFFICIENCY_KEYS: tuple[str, ...] = (
